@@ -1,0 +1,63 @@
+"""Tracking metrics of a run: RMS and max error per DOF and of the end effector."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..sim.result import SimResult
+
+
+@dataclass(frozen=True)
+class TrackingMetrics:
+    """Errors over the steady window t ≥ ``steady_from_s``.
+
+    rms, max : (n,) per DOF, SI (m or rad). ee_rms_m, ee_max_m : end-effector
+    position error norm, m. ee_axis_rms, ee_axis_max : (3,) per NED axis, m.
+    """
+
+    dof_names: tuple[str, ...]
+    rms: np.ndarray
+    max: np.ndarray
+    ee_rms_m: float
+    ee_max_m: float
+    ee_axis_rms: np.ndarray
+    ee_axis_max: np.ndarray
+    steady_from_s: float
+    samples: int
+
+
+def end_effector_error(plant, result: SimResult, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(t, e_ee) with e_ee = p_ee(ζ_d) − p_ee(ζ), (N, 3) m, every ``stride`` samples."""
+    sl = slice(None, None, stride)
+    p = plant.end_effector_positions(result.zeta[sl])
+    pd = plant.end_effector_positions(result.zeta_d[sl])
+    return result.t[sl], pd - p
+
+
+def tracking_metrics(
+    plant, result: SimResult, steady_from: float, stride: int = 1
+) -> TrackingMetrics:
+    """RMS and max of e = ζ_d − ζ and of the end-effector error for t ≥ steady_from."""
+    mask = result.t >= steady_from - 1e-12
+    if not np.any(mask):
+        mask = np.ones_like(result.t, dtype=bool)
+    e = result.error[mask]
+    t_ee, e_ee = end_effector_error(plant, result, stride)
+    m_ee = t_ee >= steady_from - 1e-12
+    if not np.any(m_ee):
+        m_ee = np.ones_like(t_ee, dtype=bool)
+    e_ee = e_ee[m_ee]
+    norm = np.linalg.norm(e_ee, axis=1)
+    return TrackingMetrics(
+        dof_names=result.dof_names,
+        rms=np.sqrt(np.mean(e**2, axis=0)),
+        max=np.max(np.abs(e), axis=0),
+        ee_rms_m=float(np.sqrt(np.mean(norm**2))),
+        ee_max_m=float(norm.max()),
+        ee_axis_rms=np.sqrt(np.mean(e_ee**2, axis=0)),
+        ee_axis_max=np.max(np.abs(e_ee), axis=0),
+        steady_from_s=float(steady_from),
+        samples=int(mask.sum()),
+    )

@@ -1,0 +1,225 @@
+"""The published DTDE controller, Eq. (11), in the reading of READING.md.
+
+.. math::
+
+    τ(k) = \\bar M' J^{-1}(k+1) (\\dot ζ_d(k) + K_D \\dot e(k) + K_P e(k))
+           + τ(k-1) - \\bar M' J^{-1}(k) \\dot ζ(k),
+    \\qquad \\bar M' = \\bar M / T,\\quad e = ζ_d - ζ
+
+Since ζ̇(k) = J(k) ξ(k), the DTDE term is simply −M̄'ξ(k): the law is the
+velocity-form (incremental) update τ(k) = τ(k−1) + M̄'(u(k) − ξ(k)) with
+u(k) of Eq. (9), a desired next-sample velocity. It uses positions and
+velocities only, never accelerations.
+
+**J⁻¹(k+1).** It needs ψ(k+1), unknown at time k. We predict it by one
+Euler step of the measured state, ψ̂(k+1) = ψ(k) + T·r(k) (``"euler"``,
+the default: uses only measurements, as the model-free law intends).
+``"reference"`` uses ψ_d(k) + T·ψ̇_d(k), and ``"current"`` uses ψ(k).
+Because J is a rotation, J⁻¹ = Jᵀ.
+
+**τ(k−1)** is supplied by the loop: the command actually applied last, after
+saturation and filtering (anti-windup, Section III.D). The law itself never
+stores its own output.
+
+Uncontrolled DOFs (``controlled[i] = False``, e.g. x and y in the pool
+experiment, which are neither measured nor controlled) get τ_i = 0 and
+their errors are treated as zero.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from ..errors import PhysicsError, ShapeError, StabilityConditionError
+from .base import Controller
+
+_PREDICTIONS = {"euler": 0, "reference": 1, "current": 2}
+
+
+@nb.njit(cache=True)
+def dtde_law(mbar_p, kp, kd, T, controlled, pred, zeta, xi, ref, tau_prev, out):
+    """Eq. (11) for the 4-DOF-vehicle + arm layout, into ``out`` (n,).
+
+    ``ref`` is (3, n): ζ_d, ζ̇_d, ζ̈_d. ``pred`` selects the ψ(k+1) predictor.
+    """
+    n = zeta.shape[0]
+    c = math.cos(zeta[3])
+    s = math.sin(zeta[3])
+    # ζ̇(k) = J(k) ξ(k)
+    zd0 = c * xi[0] - s * xi[1]
+    zd1 = s * xi[0] + c * xi[1]
+    if pred == 0:
+        psi1 = zeta[3] + T * xi[3]
+    elif pred == 1:
+        psi1 = ref[0, 3] + T * ref[1, 3]
+    else:
+        psi1 = zeta[3]
+    c1 = math.cos(psi1)
+    s1 = math.sin(psi1)
+    w = np.empty(n)  # ζ̇_d + K_D ė + K_P e, inertial
+    for i in range(n):
+        if controlled[i]:
+            if i == 0:
+                zdot = zd0
+            elif i == 1:
+                zdot = zd1
+            else:
+                zdot = xi[i]
+            e = ref[0, i] - zeta[i]
+            edot = ref[1, i] - zdot
+            w[i] = ref[1, i] + kd[i] * edot + kp[i] * e
+        else:
+            w[i] = 0.0
+    # u(k) = J⁻¹(k+1) w  (J⁻¹ = Jᵀ)
+    u0 = c1 * w[0] + s1 * w[1]
+    u1 = -s1 * w[0] + c1 * w[1]
+    for i in range(n):
+        if not controlled[i]:
+            out[i] = 0.0
+            continue
+        if i == 0:
+            ui = u0
+        elif i == 1:
+            ui = u1
+        else:
+            ui = w[i]
+        # DTDE term: τ(k−1) − M̄' J⁻¹(k) ζ̇(k) = τ(k−1) − M̄' ξ(k)
+        out[i] = mbar_p[i] * ui + tau_prev[i] - mbar_p[i] * xi[i]
+
+
+def _diag(name: str, value, n: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 2:
+        if arr.shape != (n, n) or np.any(arr != np.diag(np.diag(arr))):
+            raise ShapeError(f"{name} must be a diagonal {n}×{n} matrix or {n} numbers")
+        arr = np.diag(arr)
+    if arr.shape != (n,):
+        raise ShapeError(f"{name} must have {n} entries (one per DOF), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise PhysicsError(f"{name} must be finite, got {arr.tolist()}")
+    out = arr.copy()
+    out.setflags(write=False)
+    return out
+
+
+def check_eq22(mbar: np.ndarray, m_diag: np.ndarray, names=None) -> list[str]:
+    """Eq. (22): 0 < M̄_ii < 2 M_ii. Returns one message per offending DOF."""
+    names = names or [str(i) for i in range(len(mbar))]
+    msgs = []
+    for i, (mb, m) in enumerate(zip(mbar, m_diag, strict=True)):
+        if not (0.0 < mb < 2.0 * m):
+            msgs.append(f"DOF {names[i]}: M̄ = {mb:.6g} is outside (0, 2·M_ii) = (0, {2 * m:.6g})")
+    return msgs
+
+
+@dataclass
+class DTDEState:
+    """DTDE has no memory of its own: τ(k−1) comes from the loop."""
+
+
+class DTDE(Controller):
+    """Discrete time-delay estimation controller, Eq. (11).
+
+    Parameters
+    ----------
+    T : float
+        Sample time, s.
+    Mbar_prime : (n,) or diagonal (n, n)
+        M̄' = M̄/T, the paper's tuning matrix (kg/s, kg·m²/s, or V·s/rad).
+    K_P : (n,) 1/s.  K_D : (n,) dimensionless (per Eq. 9, multiplies ė).
+    controlled : (n,) bool, default all True.
+    jinv_prediction : "euler" (default), "reference" or "current".
+    plant_mass_diag : optional (n,) M_ii of the plant; if given, Eq. (22) is
+        checked and a warning names every offending DOF (an error if
+        ``strict``).
+    dof_names : optional names for messages.
+    """
+
+    def __init__(
+        self,
+        T: float,
+        Mbar_prime,
+        K_P,
+        K_D,
+        *,
+        controlled=None,
+        jinv_prediction: str = "euler",
+        plant_mass_diag=None,
+        dof_names=None,
+        strict: bool = False,
+        n: int = 9,
+    ):
+        if not (isinstance(T, int | float) and np.isfinite(T) and T > 0):
+            raise PhysicsError(f"T must be a finite sample time > 0 s, got {T!r}")
+        if jinv_prediction not in _PREDICTIONS:
+            raise PhysicsError(
+                f"jinv_prediction must be one of {sorted(_PREDICTIONS)}, got {jinv_prediction!r}"
+            )
+        self.T = float(T)
+        self.n = n
+        self.Mbar_prime = _diag("Mbar_prime", Mbar_prime, n)
+        self.K_P = _diag("K_P", K_P, n)
+        self.K_D = _diag("K_D", K_D, n)
+        ctrl = np.ones(n, dtype=bool) if controlled is None else np.asarray(controlled, bool)
+        if ctrl.shape != (n,):
+            raise ShapeError(f"controlled must have {n} entries, got shape {ctrl.shape}")
+        self.controlled = ctrl
+        self.jinv_prediction = jinv_prediction
+        self._pred = _PREDICTIONS[jinv_prediction]
+        self.eq22_messages: list[str] = []
+        if plant_mass_diag is not None:
+            mdiag = np.asarray(plant_mass_diag, dtype=float)
+            msgs = check_eq22(self.Mbar[ctrl], mdiag[ctrl], [
+                (dof_names[i] if dof_names else str(i)) for i in np.flatnonzero(ctrl)
+            ])  # fmt: skip
+            self.eq22_messages = msgs
+            if msgs:
+                text = "Eq. (22) violated: " + "; ".join(msgs)
+                if strict:
+                    raise StabilityConditionError(text)
+                warnings.warn(text, stacklevel=2)
+
+    @property
+    def Mbar(self) -> np.ndarray:
+        """M̄ = T·M̄' (kg, kg·m²)."""
+        return self.Mbar_prime * self.T
+
+    def reset(self, zeta0, xi0) -> DTDEState:
+        return DTDEState()
+
+    def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
+        out = np.empty(self.n)
+        dtde_law(
+            self.Mbar_prime, self.K_P, self.K_D, self.T, self.controlled, self._pred,
+            zeta, xi, ref, tau_prev, out,
+        )  # fmt: skip
+        return out
+
+
+def _build(cfg, plant, reference, strict: bool = False) -> DTDE:
+    zeta0 = reference.sample([0.0])[0, 0]
+    return DTDE(
+        cfg.T,
+        cfg.Mbar_prime,
+        cfg.K_P,
+        cfg.K_D,
+        controlled=cfg.controlled,
+        jinv_prediction=cfg.jinv_prediction,
+        plant_mass_diag=plant.diagonal_inertia(zeta0),
+        dof_names=plant.dof_names,
+        strict=strict,
+    )
+
+
+def _register():
+    from ..scenarios.schema import DTDEConfig, register_controller
+
+    register_controller("dtde", DTDEConfig, _build)
+
+
+_register()

@@ -1,0 +1,139 @@
+"""Run a scenario into a run directory: metrics, trajectory, figures, manifest.
+
+The directory's ``manifest.json`` is written first with status ``running``
+and rewritten at the end with ``complete``, ``failed`` or ``interrupted``;
+every file is written to a temporary name and renamed, so a crash never
+leaves a half-written file that looks complete.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .analysis.metrics import end_effector_error, tracking_metrics
+from .io import atomic_savez, atomic_write_json, atomic_write_text, git_revision
+from .scenarios.loader import build, load_scenario_text, run_setup
+
+
+@dataclass(frozen=True)
+class RunOutput:
+    out_dir: Path
+    result: object
+    metrics: dict
+    warnings: list[str]
+
+
+def default_out_dir(name: str) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{name}-{stamp}"
+
+
+def _manifest(out: Path, text: str, scenario, status: str, extra: dict | None = None) -> None:
+    data = {
+        "status": status,
+        "scenario_name": scenario.name,
+        "scenario_toml": text,
+        "uvms_version": __version__,
+        "git_revision": git_revision(),
+        "python": platform.python_version(),
+        "seeds": {"simulation": scenario.simulation.seed},
+        "written": _dt.datetime.now().isoformat(timespec="seconds"),
+    }
+    data.update(extra or {})
+    atomic_write_json(out / "manifest.json", data)
+
+
+def metrics_dict(setup, result, steady_from: float) -> dict:
+    """The ``metrics.json`` content for a run."""
+    tm = tracking_metrics(setup.plant, result, steady_from)
+    return {
+        "scenario": setup.scenario.name,
+        "dof_names": list(result.dof_names),
+        "units": ["m" if u == "m" else "rad" for u in result.dof_units],
+        "rms": tm.rms.tolist(),
+        "max": tm.max.tolist(),
+        "ee_rms_m": tm.ee_rms_m,
+        "ee_max_m": tm.ee_max_m,
+        "ee_axis_rms_m": tm.ee_axis_rms.tolist(),
+        "ee_axis_max_m": tm.ee_axis_max.tolist(),
+        "steady_from_s": tm.steady_from_s,
+        "steps": result.steps,
+        "T_s": result.T,
+        "sim_wall_s": result.wall_s,
+        "steps_per_s": result.steps / result.wall_s if result.wall_s > 0 else None,
+        "success": bool(result.success),
+        "message": result.message,
+        "seed": result.seed,
+        "info": result.info,
+    }
+
+
+def run_scenario(
+    name_or_path: str,
+    out_dir: str | Path | None = None,
+    overrides: list[str] | None = None,
+    *,
+    strict: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    figures: bool = True,
+) -> RunOutput:
+    """Load, build, simulate and write one scenario run. Returns what was written."""
+    text, data, scenario = load_scenario_text(name_or_path, overrides)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        setup = build(scenario, strict=strict)
+    warn_msgs = [str(w.message) for w in caught]
+    out = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name)
+    out.mkdir(parents=True, exist_ok=True)
+    as_run = text if not overrides else _dump_overrides(text, overrides)
+    atomic_write_text(out / "scenario.toml", as_run)
+    resolved = {"overrides": list(overrides or []), "scenario_resolved": data}
+    _manifest(out, as_run, scenario, "running", resolved)
+    result = run_setup(setup, progress=progress)
+    steady = scenario.analysis.steady_from
+    metrics = metrics_dict(setup, result, steady)
+    metrics["warnings"] = warn_msgs
+    atomic_write_json(out / "metrics.json", metrics)
+    arrays = dict(
+        t=result.t,
+        zeta=result.zeta,
+        zeta_d=result.zeta_d,
+        xi=result.xi,
+        tau=result.tau_applied,
+        tau_cmd=result.tau_cmd,
+        zeta_dot_d=result.ref[:, 1, :],
+        complete=np.array(result.success),
+    )
+    arrays.update(result.channels)
+    atomic_savez(out / "trajectory.npz", **arrays)
+    if figures and result.steps > 1:
+        from .plotting import figures as fg
+
+        title = f"{scenario.name}: "
+        fg.tracking_figure(result, out / "tracking.png", title + "tracking", steady)
+        fg.errors_figure(result, out / "errors.png", title + "tracking error", steady)
+        fg.effort_figure(result, out / "effort.png", title + "control effort")
+        t_ee, e_ee = end_effector_error(setup.plant, result, stride=max(1, result.steps // 4000))
+        fg.ee_error_figure(t_ee, e_ee, out / "ee_error.png", title + "end-effector error", steady)
+    if result.info.get("interrupted"):
+        status = "interrupted"
+    else:
+        status = "complete" if result.success else "failed"
+    resolved.update(message=result.message, steps=result.steps)
+    _manifest(out, as_run, scenario, status, resolved)
+    return RunOutput(out, result, metrics, warn_msgs)
+
+
+def _dump_overrides(text: str, overrides: list[str]) -> str:
+    """The file text headed by the overrides (the manifest holds the resolved values)."""
+    lines = ["# overrides applied on the command line (--set):"]
+    lines += [f"#   {o}" for o in overrides]
+    return "\n".join(lines) + "\n" + text

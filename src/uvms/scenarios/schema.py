@@ -1,0 +1,203 @@
+"""Typed, frozen scenario schemas (pydantic, ``extra="forbid"``).
+
+A scenario file (TOML) has the tables ``[plant]``, ``[controller]``,
+``[trajectory]``, ``[disturbance]``, ``[simulation]`` and ``[analysis]``,
+plus optional ``[actuation]`` and ``[sensing]``. Unknown keys are errors.
+Controllers register their own schema by ``kind`` (see
+:func:`register_controller`), so a new controller is a new file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from ..model.params import DOF_NAMES, ArmParams, UVMSParams, VehicleParams
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+
+
+def _length(n: int):
+    def check(v):
+        if v is not None and len(v) != n:
+            raise ValueError(f"must have exactly {n} entries (one per DOF), got {len(v)}")
+        return v
+
+    return check
+
+
+_V, _A, _P = VehicleParams(), ArmParams(), UVMSParams()
+Four = tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat]
+Five = tuple[PosFloat, PosFloat, PosFloat, PosFloat, PosFloat]
+FiveNonNeg = tuple[NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat]
+FiveFinite = tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
+Three = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+
+
+class VehicleConfig(Strict):
+    """:class:`uvms.model.params.VehicleParams` (defaults and sources there)."""
+
+    mass: PosFloat = _V.mass
+    size: tuple[PosFloat, PosFloat, PosFloat] = _V.size
+    added_mass: Four = _V.added_mass
+    linear_damping: Four = _V.linear_damping
+    quadratic_damping: Four = _V.quadratic_damping
+    net_buoyancy: FiniteFloat = _V.net_buoyancy
+
+
+class ArmConfig(Strict):
+    """:class:`uvms.model.params.ArmParams` (defaults and sources there)."""
+
+    lengths: Five = _A.lengths
+    masses: Five = _A.masses
+    diameters: Five = _A.diameters
+    mount: Three = _A.mount
+    drag_coefficient: NonNegFloat = _A.drag_coefficient
+    added_mass_coefficient: NonNegFloat = _A.added_mass_coefficient
+    joint_damping: FiveNonNeg = _A.joint_damping
+    net_buoyancy: FiveFinite = _A.net_buoyancy
+    strips: Annotated[int, Field(ge=1, le=16)] = _A.strips
+
+
+class PlantConfig(Strict):
+    """:class:`uvms.model.params.UVMSParams`."""
+
+    hydrodynamics: bool = _P.hydrodynamics
+    restoring: bool = _P.restoring
+    water_density: PosFloat = _P.water_density
+    current: Three = _P.current
+    vehicle: VehicleConfig = VehicleConfig()
+    arm: ArmConfig = ArmConfig()
+
+
+# --- controllers ---------------------------------------------------------
+
+_CONTROLLERS: dict[str, tuple[type[BaseModel], Callable[..., Any]]] = {}
+
+
+def register_controller(kind: str, schema: type[BaseModel], build: Callable[..., Any]) -> None:
+    """Make ``[controller] kind = "<kind>"`` valid: ``build(cfg, plant, scenario)``."""
+    _CONTROLLERS[kind] = (schema, build)
+
+
+def controller_kinds() -> dict[str, tuple[type[BaseModel], Callable[..., Any]]]:
+    from .. import control  # noqa: F401  (registers the shipped controllers)
+
+    return _CONTROLLERS
+
+
+class DTDEConfig(Strict):
+    """Eq. (11). Gains are per DOF, in ``plant.dof_names`` order."""
+
+    kind: Literal["dtde"] = "dtde"
+    T: PosFloat
+    Mbar_prime: list[FiniteFloat]
+    K_P: list[FiniteFloat]
+    K_D: list[FiniteFloat]
+    controlled: list[bool] | None = None
+    jinv_prediction: Literal["euler", "reference", "current"] = "euler"
+
+    _n = field_validator("Mbar_prime", "K_P", "K_D", "controlled")(_length(9))
+
+
+# --- trajectory, disturbance, simulation ------------------------------------
+
+
+class Segment(Strict):
+    """A rest-to-rest quintic move of some DOFs from ``start`` to ``end`` (s)."""
+
+    dofs: list[str]
+    start: NonNegFloat
+    end: PosFloat
+    to: list[FiniteFloat]
+
+    @model_validator(mode="after")
+    def _check(self):
+        bad = [d for d in self.dofs if d not in DOF_NAMES]
+        if bad:
+            raise ValueError(f"unknown DOF name(s) {bad}; valid: {list(DOF_NAMES)}")
+        if len(self.to) != len(self.dofs):
+            raise ValueError(f"'to' has {len(self.to)} entries for {len(self.dofs)} dofs")
+        if self.end <= self.start:
+            raise ValueError(f"end ({self.end}) must be after start ({self.start})")
+        return self
+
+
+class TrajectoryConfig(Strict):
+    kind: Literal["waypoints"] = "waypoints"
+    angle_unit: Literal["deg", "rad"] = "deg"
+    initial: list[FiniteFloat]
+    segments: list[Segment] = []
+
+    _n = field_validator("initial")(_length(9))
+
+
+class DisturbanceConfig(Strict):
+    kind: Literal["none", "sine"] = "none"
+    gain: list[FiniteFloat] | None = None
+    omega: FiniteFloat = float(np.pi / 2)
+    onset: NonNegFloat = 4.0
+
+    _n = field_validator("gain")(_length(9))
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.kind == "sine" and self.gain is None:
+            raise ValueError("kind = 'sine' needs 'gain' (9 numbers, N / N·m)")
+        return self
+
+
+class SimulationConfig(Strict):
+    duration: PosFloat
+    integrator: Literal["rk4", "semi_implicit_euler"] = "rk4"
+    substeps: Annotated[int, Field(ge=1)] = 1
+    seed: Annotated[int, Field(ge=0)] = 0
+    divergence_limit: PosFloat = 1e4
+
+
+class AnalysisConfig(Strict):
+    steady_from: NonNegFloat = 0.0
+
+
+class Scenario(Strict):
+    """A complete, runnable scenario."""
+
+    name: str
+    description: str = ""
+    plant: PlantConfig = PlantConfig()
+    controller: Any
+    trajectory: TrajectoryConfig
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    simulation: SimulationConfig
+    analysis: AnalysisConfig = AnalysisConfig()
+
+    @field_validator("controller", mode="before")
+    @classmethod
+    def _controller(cls, v):
+        if isinstance(v, BaseModel):
+            return v
+        if not isinstance(v, dict):
+            raise ValueError("must be a table with a 'kind' key")
+        kinds = controller_kinds()
+        kind = v.get("kind")
+        if kind not in kinds:
+            raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(kinds)}")
+        return kinds[kind][0].model_validate(v)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.analysis.steady_from >= self.simulation.duration:
+            raise ValueError(
+                f"analysis.steady_from ({self.analysis.steady_from} s) must be before the end "
+                f"of the run (simulation.duration = {self.simulation.duration} s)"
+            )
+        return self

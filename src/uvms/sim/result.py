@@ -1,0 +1,69 @@
+"""Labelled simulation results."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """One closed-loop run, sampled at the control instants t_k = kT.
+
+    Every array has one row per completed control step (``steps``): the row
+    holds the true state at t_k, the reference at t_k, the command computed
+    from the measurement at t_k and what the plant received over
+    [t_k, t_k + T).
+
+    Attributes
+    ----------
+    t : (N,) s.
+    zeta, xi : (N, n) true ζ (m, rad) and ξ (body frame, m/s, rad/s).
+    zeta_meas, xi_meas : (N, n) what the controller saw (NaN where not measured).
+    ref : (N, 3, n) ζ_d, ζ̇_d, ζ̈_d.
+    tau_cmd : (N, n) controller output τ(k).
+    tau_applied : (N, n) generalized force the plant received.
+    channels : actuator-level logs, e.g. ``thrust`` (N, 6) N, ``volts`` (N, 5) V.
+    dof_names, dof_units : labels of the n columns.
+    T : control period, s.  success, message : outcome.
+    final_zeta, final_xi : state at t_N = N·T (after the last step).
+    wall_s : seconds spent in the simulation loop.
+    seed : the seed of the run's random generator (None if nothing was random).
+    info : extra scalar counters (e.g. sensor dropouts).
+    """
+
+    t: np.ndarray
+    zeta: np.ndarray
+    xi: np.ndarray
+    zeta_meas: np.ndarray
+    xi_meas: np.ndarray
+    ref: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    channels: dict[str, np.ndarray]
+    dof_names: tuple[str, ...]
+    dof_units: tuple[str, ...]
+    T: float
+    success: bool
+    message: str
+    final_zeta: np.ndarray
+    final_xi: np.ndarray
+    wall_s: float
+    seed: int | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def zeta_d(self) -> np.ndarray:
+        return self.ref[:, 0, :]
+
+    @property
+    def error(self) -> np.ndarray:
+        """e = ζ_d − ζ, (N, n); yaw error wrapped to (−π, π]."""
+        e = self.ref[:, 0, :] - self.zeta
+        e[:, 3] = np.angle(np.exp(1j * e[:, 3]))
+        return e
