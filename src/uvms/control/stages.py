@@ -171,7 +171,9 @@ class Saturation:
         lo = _vector("lower", lower, n)
         hi = _vector("upper", upper, n)
         if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-            raise ConfigError(f"need lower <= upper elementwise, got lower={lower!r}, upper={upper!r}")
+            raise ConfigError(
+                f"need lower <= upper elementwise, got lower={lower!r}, upper={upper!r}"
+            )
         self.lower = lo
         self.upper = hi
         self.n = n

@@ -175,7 +175,10 @@ class PoolSensors:
         self.error_std = np.where(measured, np.sqrt(sigma**2 + res**2 / 12.0), np.nan)
 
         hold = np.ones(9, dtype=np.int64)
-        for i, rate, name in ((2, depth_rate_hz, "depth_rate_hz"), (3, compass_rate_hz, "compass_rate_hz")):
+        for i, rate, name in (
+            (2, depth_rate_hz, "depth_rate_hz"),
+            (3, compass_rate_hz, "compass_rate_hz"),
+        ):
             if rate is not None:
                 r = _finite_positive(name, rate)
                 hold[i] = max(1, round(1.0 / (r * self.T)))
@@ -217,9 +220,10 @@ class PoolSensors:
     def _refill(self, state: PoolSensorsState, k: int) -> None:
         block = np.zeros((self.block_size, 9))
         if self._noisy.size:
-            block[:, self._noisy] = state.rng.standard_normal(
-                (self.block_size, self._noisy.size)
-            ) * self.sigma[self._noisy]
+            block[:, self._noisy] = (
+                state.rng.standard_normal((self.block_size, self._noisy.size))
+                * self.sigma[self._noisy]
+            )
         block[:, ~self.measured] = np.nan
         state.block = block
         state.block_start = k
@@ -387,12 +391,10 @@ class FilteredDifference:
         v = np.zeros(self.n) if v0 is None else np.array(v0, dtype=float)
         if v.shape != (self.n,):
             raise ShapeError(f"v0 must have shape ({self.n},), got shape {v.shape}")
-        return FilteredDifferenceState(
-            prev=np.full(self.n, np.nan), v=v, gap=np.zeros(self.n)
-        )
+        return FilteredDifferenceState(prev=np.full(self.n, np.nan), v=v, gap=np.zeros(self.n))
 
     def apply(self, state: FilteredDifferenceState, y) -> np.ndarray:
-        """Feed the measured positions ``y`` (n,) of this sample; return the velocity estimate (n,)."""
+        """Feed this sample's measured positions ``y`` (n,); return the velocity estimate (n,)."""
         y = np.asarray(y, dtype=float)
         if y.shape != (self.n,):
             raise ShapeError(f"y must have shape ({self.n},), got shape {y.shape}")
