@@ -38,7 +38,8 @@ def test_fast_path_matches_pinocchio_reference():
         "vehicle": {"net_buoyancy": 8.0},
         "arm": {"net_buoyancy": (0.1, 0.2, 0.3, 0.1, 0.05)},
     }
-    for kw in ({}, {"hydrodynamics": False}, {"current": (0.3, -0.2, 0.1)}, buoyant):
+    geared = {"arm": {"armature": (8e-3, 8e-3, 8e-3, 8e-3, 3e-3)}}
+    for kw in ({}, {"hydrodynamics": False}, {"current": (0.3, -0.2, 0.1)}, buoyant, geared):
         p = paper_uvms(**kw)
         for _ in range(5):
             zeta, xi = random_state(rng)
@@ -186,3 +187,12 @@ def test_plant_is_frozen(plant):
         plant.dof = 3
     with pytest.raises(ValueError):
         plant.packed[0][0, 0] = 1.0
+
+
+def test_armature_adds_to_joint_diagonal_only():
+    arm = (8e-3, 7e-3, 6e-3, 5e-3, 3e-3)
+    geared, plain = paper_uvms(arm={"armature": arm}), paper_uvms()
+    zeta = np.array([0.0, 0.0, 0.0, 0.3, 0.2, -0.5, 1.0, 0.3, 0.1])
+    np.testing.assert_allclose(
+        geared.mass_matrix(zeta) - plain.mass_matrix(zeta), np.diag([0, 0, 0, 0, *arm]), atol=1e-14
+    )

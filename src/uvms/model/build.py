@@ -60,6 +60,7 @@ class ChainArrays:
     strip_coef : (5, S) ½ρC_d·D·ds of each strip, kg/m (drag = coef·|v⊥|v⊥).
     veh_lin_damp, veh_quad_damp : (4,) vehicle damping on [u, v, w, r].
     joint_damp : (5,) N·m·s/rad.
+    armature : (5,) kg·m², reflected drive inertia on the joint diagonal of M.
     net_buoyancy : (6,) N, buoyancy minus weight of each body, acting at its
         centre of gravity (buoyancy and weight act at one point).
     cg : (6, 3) m, centre of gravity of each body in its frame.
@@ -77,6 +78,7 @@ class ChainArrays:
     veh_lin_damp: np.ndarray
     veh_quad_damp: np.ndarray
     joint_damp: np.ndarray
+    armature: np.ndarray
     net_buoyancy: np.ndarray
     cg: np.ndarray
     ee_offset: np.ndarray
@@ -178,6 +180,7 @@ def chain_arrays(p: UVMSParams) -> ChainArrays:
         veh_lin_damp=np.array(veh.linear_damping) if hydro else zeros4,
         veh_quad_damp=np.array(veh.quadratic_damping) if hydro else zeros4,
         joint_damp=np.array(arm.joint_damping) if hydro else zeros5,
+        armature=np.array(arm.armature, dtype=float),
         net_buoyancy=net_b,
         cg=cg,
         ee_offset=lengths[4] * _LINK_DIRS[4],

@@ -58,6 +58,7 @@ def pack(ch: ChainArrays) -> tuple:
             ch.cg,
             ch.current,
             ch.inertia_rb + ch.inertia_a,
+            ch.armature,
         )
     )
 
@@ -224,6 +225,7 @@ def mass_and_bias(
     cg,
     current,
     inertia_tot,
+    armature,
     M,
     f,
 ):
@@ -341,6 +343,8 @@ def mass_and_bias(
     for r_ in range(NDOF):
         for col in range(r_):
             M[r_, col] = M[col, r_]
+    for j in range(5):
+        M[4 + j, 4 + j] += armature[j]
     # vehicle damping on velocity relative to the current (body frame)
     cp = math.cos(zeta[3])
     sp = math.sin(zeta[3])
@@ -389,7 +393,7 @@ def forward_dynamics(zeta, xi, tau, P, out):
     f = np.empty(NDOF)
     mass_and_bias(
         zeta, xi, P[0], P[1], P[2], P[3], P[4], P[5], P[6], P[7], P[8], P[9], P[10], P[11],
-        P[12], P[13], M, f,
+        P[12], P[13], P[14], M, f,
     )  # fmt: skip
     for i in range(NDOF):
         f[i] += tau[i]

@@ -142,6 +142,8 @@ class ArmParams:
     added_mass_coefficient : transverse C_a of each link.
     joint_damping : (5,) N·m·s/rad viscous friction at each joint.
     net_buoyancy : (5,) N, buoyancy minus weight of each link (0 = neutral).
+    armature : (5,) kg·m², drive inertia reflected to each joint (N²·J_rotor);
+        added to M's joint diagonal. 0 in Section IV (torque-driven joints).
     strips : Gauss points per link for the strip-theory drag integral.
     """
 
@@ -153,6 +155,7 @@ class ArmParams:
     added_mass_coefficient: float = 1.0
     joint_damping: tuple[float, ...] = (3.0, 3.0, 3.0, 3.0, 0.01)
     net_buoyancy: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    armature: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     strips: int = 4
 
     def __post_init__(self):
@@ -161,7 +164,7 @@ class ArmParams:
             for i, v in enumerate(arr):
                 _positive(f"arm.{name}[{i}]", v)
         _vec("arm.mount", self.mount, 3)
-        for name in ("joint_damping",):
+        for name in ("joint_damping", "armature"):
             arr = _vec(f"arm.{name}", getattr(self, name), 5)
             if np.any(arr < 0):
                 raise PhysicsError(f"arm.{name} must be >= 0, got {list(arr)}")

@@ -93,6 +93,7 @@ def mass_and_force(model, data, frame_ids, ch: ChainArrays, zeta, xi):
     m_rb = np.triu(m_rb) + np.triu(m_rb, 1).T
     nle = pin.nle(model, data, q, v)  # gravity is zero in the model: C(ξ)ξ only
     M = _from_pin_matrix(m_rb)
+    M[4:, 4:] += np.diag(ch.armature)
     f = -_from_pin_vector(nle)
     bs = body_states(model, data, frame_ids, zeta, xi)
     for b in range(6):
