@@ -221,7 +221,7 @@ def test_dropout_holds_estimate_and_bridges_gap():
 def test_pool_velocity_estimator_defaults():
     est = PoolSensors(T).velocity_estimator()
     assert est.n == 7
-    np.testing.assert_array_equal(est.cutoff_hz, [1, 1, 5, 5, 5, 5, 5])
+    np.testing.assert_array_equal(est.cutoff_hz, [3, 5, 20, 20, 20, 20, 20])
 
 
 def test_zeta_dot_to_xi_inverts_eq3_jacobian():

@@ -1,4 +1,3 @@
 """uvms: underwater vehicle-manipulator simulation and DTDE control."""
 
 __version__ = "0.1.0"
-

@@ -44,16 +44,19 @@ class Progress:
 
 def _fmt_table(metrics: dict) -> str:
     names = metrics["dof_names"]
+    ctrl = metrics.get("controlled") or [True] * len(names)
     lines = [
-        f"tracking error for t >= {metrics['steady_from_s']:g} s "
-        f"(after the disturbance starts), {metrics['steps']} steps",
+        f"tracking error over the steady window t >= {metrics['steady_from_s']:g} s "
+        f"({metrics['steps']} control steps)",
         f"{'DOF':>6} {'RMS':>12} {'max':>12}",
     ]
     for i, nm in enumerate(names):
         ang = metrics["units"][i] == "rad"
         sc, unit = (57.29577951308232, "deg") if ang else (1.0, "m")
+        note = "" if ctrl[i] else "   (not controlled: drift)"
         lines.append(
-            f"{nm:>6} {metrics['rms'][i] * sc:>9.4f} {unit:<3}{metrics['max'][i] * sc:>9.4f} {unit}"
+            f"{nm:>6} {metrics['rms'][i] * sc:>9.4f} {unit:<3}{metrics['max'][i] * sc:>9.4f} "
+            f"{unit}{note}"
         )
     lines.append(
         f"{'e_p':>6} {metrics['ee_rms_m']:>9.4f} m  {metrics['ee_max_m']:>9.4f} m"

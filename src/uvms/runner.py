@@ -54,6 +54,7 @@ def _manifest(out: Path, text: str, scenario, status: str, extra: dict | None = 
 def metrics_dict(setup, result, steady_from: float) -> dict:
     """The ``metrics.json`` content for a run."""
     tm = tracking_metrics(setup.plant, result, steady_from)
+    ctrl = getattr(setup.controller, "controlled", None)
     return {
         "scenario": setup.scenario.name,
         "dof_names": list(result.dof_names),
@@ -65,6 +66,7 @@ def metrics_dict(setup, result, steady_from: float) -> dict:
         "ee_axis_rms_m": tm.ee_axis_rms.tolist(),
         "ee_axis_max_m": tm.ee_axis_max.tolist(),
         "steady_from_s": tm.steady_from_s,
+        "controlled": None if ctrl is None else [bool(c) for c in ctrl],
         "steps": result.steps,
         "T_s": result.T,
         "sim_wall_s": result.wall_s,
@@ -101,6 +103,19 @@ def run_scenario(
     steady = scenario.analysis.steady_from
     metrics = metrics_dict(setup, result, steady)
     metrics["warnings"] = warn_msgs
+    if scenario.analysis.paper_tables:
+        from .analysis.metrics import tracking_metrics
+        from .analysis.paper_tables import format_tables, tables
+
+        ctrl = getattr(setup.controller, "controlled", None)
+        unmeasured = None if ctrl is None else ~np.asarray(ctrl, bool)
+        t2, t3 = tables(tracking_metrics(setup.plant, result, steady, unmeasured=unmeasured))
+        metrics["table2"], metrics["table3"] = t2, t3
+        metrics["table3_note"] = (
+            "e_p from the controlled DOFs with x, y at their reference, as the pool "
+            "experiment could measure it; ee_rms_m/ee_max_m include the vehicle's x, y drift"
+        )
+        metrics["printed_tables"] = [format_tables(t2, t3)]
     atomic_write_json(out / "metrics.json", metrics)
     arrays = dict(
         t=result.t,
@@ -115,14 +130,7 @@ def run_scenario(
     arrays.update(result.channels)
     atomic_savez(out / "trajectory.npz", **arrays)
     if figures and result.steps > 1:
-        from .plotting import figures as fg
-
-        title = f"{scenario.name}: "
-        fg.tracking_figure(result, out / "tracking.png", title + "tracking", steady)
-        fg.errors_figure(result, out / "errors.png", title + "tracking error", steady)
-        fg.effort_figure(result, out / "effort.png", title + "control effort")
-        t_ee, e_ee = end_effector_error(setup.plant, result, stride=max(1, result.steps // 4000))
-        fg.ee_error_figure(t_ee, e_ee, out / "ee_error.png", title + "end-effector error", steady)
+        _figures(setup, result, out, steady)
     if result.info.get("interrupted"):
         status = "interrupted"
     else:
@@ -130,6 +138,35 @@ def run_scenario(
     resolved.update(message=result.message, steps=result.steps)
     _manifest(out, as_run, scenario, status, resolved)
     return RunOutput(out, result, metrics, warn_msgs)
+
+
+def _figures(setup, result, out: Path, steady: float) -> None:
+    from .plotting import figures as fg
+
+    title = f"{setup.scenario.name}: "
+    ctrl = getattr(setup.controller, "controlled", None)
+    dofs = None if ctrl is None or np.all(ctrl) else [
+        n for n, c in zip(result.dof_names, ctrl, strict=True) if c
+    ]  # fmt: skip
+    fg.tracking_figure(result, out / "tracking.png", title + "tracking", steady, dofs)
+    fg.errors_figure(result, out / "errors.png", title + "tracking error", steady, dofs)
+    if "thrust" in result.channels:
+        act = setup.actuation
+        fg.actuator_effort_figure(
+            result, out / "effort.png", title + "control effort",
+            thrust_limits=(float(act.allocator.f_min.min()), float(act.allocator.f_max.max())),
+            volt_limit=float(np.max(act.drives.command_limit)),
+        )  # fmt: skip
+    else:
+        fg.effort_figure(result, out / "effort.png", title + "control effort", dofs)
+    stride = max(1, result.steps // 4000)  # figures need fewer points than metrics
+    t_ee, e_ee = end_effector_error(setup.plant, result, stride=stride)
+    fg.ee_error_figure(t_ee, e_ee, out / "ee_error.png", title + "end-effector error", steady)
+    if setup.scenario.analysis.paper_tables:
+        sl = slice(None, None, stride)
+        p = setup.plant.end_effector_positions(result.zeta[sl])
+        pd = setup.plant.end_effector_positions(result.zeta_d[sl])
+        fg.ee_error_3d_figure(t_ee, p, pd, out / "ee_error_3d.png", title + "end effector in 3-D")
 
 
 def _dump_overrides(text: str, overrides: list[str]) -> str:

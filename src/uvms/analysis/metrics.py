@@ -28,23 +28,45 @@ class TrackingMetrics:
     samples: int
 
 
-def end_effector_error(plant, result: SimResult, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """(t, e_ee) with e_ee = p_ee(ζ_d) − p_ee(ζ), (N, 3) m, every ``stride`` samples."""
+def end_effector_error(
+    plant, result: SimResult, stride: int = 1, unmeasured=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(t, e_ee) with e_ee = p_ee(ζ_d) − p_ee(ζ), (N, 3) m, every ``stride`` samples.
+
+    ``unmeasured`` (n,) bool: those DOFs of ζ are replaced by the reference
+    before the forward kinematics, i.e. the end-effector error as a system
+    that cannot measure them would compute it (the pool experiment has no x, y).
+    """
     sl = slice(None, None, stride)
-    p = plant.end_effector_positions(result.zeta[sl])
+    zeta = result.zeta[sl]
+    if unmeasured is not None and np.any(unmeasured):
+        zeta = zeta.copy()
+        zeta[:, unmeasured] = result.zeta_d[sl][:, unmeasured]
+    p = plant.end_effector_positions(zeta)
     pd = plant.end_effector_positions(result.zeta_d[sl])
     return result.t[sl], pd - p
 
 
+def ee_stride(steps: int, max_samples: int = 50_000) -> int:
+    """Sample stride for end-effector metrics (forward kinematics per sample is slow)."""
+    return max(1, int(np.ceil(steps / max_samples)))
+
+
 def tracking_metrics(
-    plant, result: SimResult, steady_from: float, stride: int = 1
+    plant, result: SimResult, steady_from: float, stride: int | None = None, unmeasured=None
 ) -> TrackingMetrics:
-    """RMS and max of e = ζ_d − ζ and of the end-effector error for t ≥ steady_from."""
+    """RMS and max of e = ζ_d − ζ and of the end-effector error for t ≥ steady_from.
+
+    The end-effector error is evaluated every ``stride`` samples (default:
+    :func:`ee_stride`, at most 50,000 samples per run); see
+    :func:`end_effector_error` for ``unmeasured``.
+    """
+    stride = ee_stride(result.steps) if stride is None else stride
     mask = result.t >= steady_from - 1e-12
     if not np.any(mask):
         mask = np.ones_like(result.t, dtype=bool)
     e = result.error[mask]
-    t_ee, e_ee = end_effector_error(plant, result, stride)
+    t_ee, e_ee = end_effector_error(plant, result, stride, unmeasured)
     m_ee = t_ee >= steady_from - 1e-12
     if not np.any(m_ee):
         m_ee = np.ones_like(t_ee, dtype=bool)

@@ -201,8 +201,16 @@ class DTDE(Controller):
         return out
 
 
-def _build(cfg, plant, reference, strict: bool = False) -> DTDE:
+def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> DTDE:
+    """DTDE from its scenario table.
+
+    Eq. (22) is checked against the plant's M_ii at ζ_d(0) in controller
+    units: M_ii / input_gain (e.g. per volt for the joint drives).
+    """
     zeta0 = reference.sample([0.0])[0, 0]
+    m_diag = plant.diagonal_inertia(zeta0)
+    if input_gain is not None:
+        m_diag = m_diag / np.asarray(input_gain, dtype=float)
     return DTDE(
         cfg.T,
         cfg.Mbar_prime,
@@ -210,7 +218,7 @@ def _build(cfg, plant, reference, strict: bool = False) -> DTDE:
         cfg.K_D,
         controlled=cfg.controlled,
         jinv_prediction=cfg.jinv_prediction,
-        plant_mass_diag=plant.diagonal_inertia(zeta0),
+        plant_mass_diag=m_diag,
         dof_names=plant.dof_names,
         strict=strict,
     )

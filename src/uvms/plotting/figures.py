@@ -33,9 +33,12 @@ def _grid(plt, n: int, title: str):
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(13, 3.0 * rows), sharex=True, squeeze=False)
     fig.suptitle(title, fontsize=13)
-    for ax in axes.flat[n:]:
+    flat = list(axes.flat)
+    for ax in flat[n:]:
         ax.set_visible(False)
-    return fig, list(axes.flat)
+    for ax in flat[max(0, n - cols) : n]:
+        ax.xaxis.set_tick_params(labelbottom=True)
+    return fig, flat[:n]
 
 
 def _mark_window(ax, steady_from):
@@ -121,6 +124,69 @@ def ee_error_figure(t, e_ee, path: Path, title: str, steady_from: float = 0.0):
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(ncol=4, fontsize=8)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def actuator_effort_figure(result, path: Path, title: str, thrust_limits, volt_limit):
+    """Thruster forces and drive voltages with their limits drawn (Fig. 12)."""
+    plt = _plt()
+    thrust, volts = result.channels["thrust"], result.channels["volts"]
+    n_thr = thrust.shape[1]
+    fig, axes = plt.subplots(2, max(n_thr, 5), figsize=(16, 5.6), sharex=True, squeeze=False)
+    fig.suptitle(title, fontsize=13)
+    lo, hi = thrust_limits
+    for j in range(axes.shape[1]):
+        ax = axes[0, j]
+        if j >= n_thr:
+            ax.set_visible(False)
+            continue
+        ax.plot(result.t, thrust[:, j], color="C0", lw=0.6)
+        for lim in (lo, hi):
+            ax.axhline(lim, color="C3", ls="--", lw=1.0)
+        ax.set_ylim(lo - 3, hi + 3)
+        ax.set_title(f"thruster {j + 1}", fontsize=9)
+        ax.set_ylabel("thrust [N]" if j == 0 else "")
+        ax.grid(alpha=0.3)
+    for j in range(axes.shape[1]):
+        ax = axes[1, j]
+        if j >= volts.shape[1]:
+            ax.set_visible(False)
+            continue
+        ax.plot(result.t, volts[:, j], color="C2", lw=0.6)
+        for lim in (-volt_limit, volt_limit):
+            ax.axhline(lim, color="C3", ls="--", lw=1.0)
+        ax.set_ylim(-volt_limit - 0.7, volt_limit + 0.7)
+        ax.set_title(f"joint {j + 1} drive", fontsize=9)
+        ax.set_ylabel("command [V]" if j == 0 else "")
+        ax.set_xlabel("time [s]")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    atomic_savefig(fig, path, dpi=110)
+    plt.close(fig)
+
+
+def ee_error_3d_figure(t, p, pd, path: Path, title: str):
+    """End-effector path, actual vs desired, and the error vector in 3-D (Fig. 11)."""
+    plt = _plt()
+    fig = plt.figure(figsize=(12, 5.2))
+    fig.suptitle(title, fontsize=13)
+    ax = fig.add_subplot(1, 2, 1, projection="3d")
+    ax.plot(pd[:, 0], pd[:, 1], pd[:, 2], "k--", lw=1.2, label="desired")
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], color="C0", lw=1.0, label="actual")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z (depth) [m]")
+    ax.invert_zaxis()
+    ax.legend(fontsize=8)
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    e = (pd - p) * 1000
+    sc = ax.scatter(e[:, 0], e[:, 1], e[:, 2], c=t, s=2, cmap="viridis")
+    ax.set_xlabel("e_x [mm]")
+    ax.set_ylabel("e_y [mm]")
+    ax.set_zlabel("e_z [mm]")
+    fig.colorbar(sc, ax=ax, shrink=0.7, label="time [s]")
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)

@@ -235,26 +235,117 @@ def build_disturbance(cfg):
     return SineDisturbance(gain=tuple(cfg.gain), omega=cfg.omega, onset=cfg.onset)
 
 
+def build_actuation(cfg, T: float):
+    """(actuation stage or None, drives or None) from ``[actuation]``."""
+    if cfg.kind == "direct":
+        return None, None
+    from ..actuation.motors import paper_joint_drives
+    from ..actuation.pool import PoolActuation
+    from ..actuation.thrusters import (
+        BoundedLSQAllocator,
+        PseudoInverseAllocator,
+        pool_vehicle_thrusters,
+    )
+    from ..control.stages import FirstOrderFilter
+
+    thrusters = pool_vehicle_thrusters(f_max=cfg.thrust_max, f_min=cfg.thrust_min)
+    cls = PseudoInverseAllocator if cfg.allocator == "pinv" else BoundedLSQAllocator
+    allocator = cls(thrusters)
+    if cfg.failure is not None and cfg.failure.thruster >= allocator.n_thrusters:
+        raise ConfigError(
+            f"actuation.failure.thruster = {cfg.failure.thruster}: the pool vehicle has "
+            f"thrusters 0..{allocator.n_thrusters - 1}"
+        )
+    drives = paper_joint_drives(command_limit=cfg.joint_command_limit)
+    filt = None
+    if cfg.filter_cutoff_hz > 0 and np.isfinite(cfg.filter_cutoff_hz):
+        filt = FirstOrderFilter(T, cfg.filter_cutoff_hz, 9)
+    failure = None if cfg.failure is None else (cfg.failure.thruster, cfg.failure.at)
+    act = PoolActuation(
+        allocator,
+        drives,
+        cfg.K_w,
+        filt=filt,
+        anti_windup=cfg.anti_windup,
+        failure=failure,
+        T=T,
+        thruster_time_constant=cfg.thruster_time_constant,
+        deadband=cfg.thruster_deadband,
+    )
+    return act, drives
+
+
+def build_sensing(cfg, T: float):
+    if cfg.kind == "perfect":
+        return None
+    from ..sensing.pool import PoolSensing
+    from ..sensing.sensors import FilteredDifference, PoolSensors
+
+    sensors = PoolSensors(
+        T,
+        depth_accuracy=cfg.depth_accuracy,
+        compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
+        encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
+        noise_scale=cfg.noise_scale,
+        depth_rate_hz=cfg.depth_rate_hz,
+        compass_rate_hz=cfg.compass_rate_hz,
+    )
+    velocity = FilteredDifference(T, cutoff_hz=np.asarray(cfg.velocity_cutoff_hz), n=7)
+    return PoolSensing(sensors, velocity, dropout_rate=cfg.dropout_rate)
+
+
+def _with_drives(plant_cfg, drives):
+    """Plant config with the drives' back-EMF damping and rotor inertia on the joints."""
+    arm = plant_cfg.arm
+    damping = tuple(np.add(arm.joint_damping, drives.back_emf_damping).tolist())
+    armature = tuple(np.add(arm.armature, drives.reflected_inertia).tolist())
+    new_arm = arm.model_copy(update={"joint_damping": damping, "armature": armature})
+    return plant_cfg.model_copy(update={"arm": new_arm})
+
+
+def _jitter(fraction: float, T: float):
+    def periods(rng, n):
+        return T * (1.0 + rng.uniform(-fraction, fraction, n))
+
+    return periods
+
+
 def build(scenario: Scenario, *, strict: bool = False) -> RunSetup:
     """Build plant, controller and stages from a validated scenario."""
-    plant = build_plant(scenario.plant)
+    T = scenario.controller.T
+    actuation, drives = build_actuation(scenario.actuation, T)
+    plant_cfg = scenario.plant
+    if drives is not None and scenario.actuation.add_drive_to_plant:
+        plant_cfg = _with_drives(plant_cfg, drives)
+    plant = build_plant(plant_cfg)
     reference = build_reference(scenario.trajectory)
     kind = scenario.controller.kind
-    controller = controller_kinds()[kind][1](scenario.controller, plant, reference, strict=strict)
+    extra = {}
+    if drives is not None:
+        # joint commands are volts: the controller sees M_ii / (N·m per V)
+        extra["input_gain"] = np.concatenate([np.ones(4), drives.stall_torque_per_volt])
+    controller = controller_kinds()[kind][1](
+        scenario.controller, plant, reference, strict=strict, **extra
+    )
     sim = scenario.simulation
+    kwargs = dict(
+        duration=sim.duration,
+        integrator=sim.integrator,
+        substeps=sim.substeps,
+        seed=sim.seed,
+        divergence_limit=sim.divergence_limit,
+    )
+    if sim.period_jitter > 0:
+        kwargs["period_jitter"] = _jitter(sim.period_jitter, T)
     return RunSetup(
         scenario=scenario,
         plant=plant,
         controller=controller,
         reference=reference,
         disturbance=build_disturbance(scenario.disturbance),
-        sim_kwargs=dict(
-            duration=sim.duration,
-            integrator=sim.integrator,
-            substeps=sim.substeps,
-            seed=sim.seed,
-            divergence_limit=sim.divergence_limit,
-        ),
+        actuation=actuation,
+        sensing=build_sensing(scenario.sensing, T),
+        sim_kwargs=kwargs,
     )
 
 

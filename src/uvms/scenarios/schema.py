@@ -16,6 +16,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..model.params import DOF_NAMES, ArmParams, UVMSParams, VehicleParams
+from ..sensing.sensors import POOL_VELOCITY_CUTOFF_HZ
 
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -65,6 +66,7 @@ class ArmConfig(Strict):
     added_mass_coefficient: NonNegFloat = _A.added_mass_coefficient
     joint_damping: FiveNonNeg = _A.joint_damping
     net_buoyancy: FiveFinite = _A.net_buoyancy
+    armature: FiveNonNeg = _A.armature
     strips: Annotated[int, Field(ge=1, le=16)] = _A.strips
 
 
@@ -162,10 +164,70 @@ class SimulationConfig(Strict):
     substeps: Annotated[int, Field(ge=1)] = 1
     seed: Annotated[int, Field(ge=0)] = 0
     divergence_limit: PosFloat = 1e4
+    #: control-period jitter: each period is T·(1 + U(−j, j)); 0 = a fixed T
+    period_jitter: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+
+
+class FailureConfig(Strict):
+    """One thruster stuck at zero from time ``at`` (s) on."""
+
+    thruster: Annotated[int, Field(ge=0)]
+    at: NonNegFloat
+
+
+class ActuationConfig(Strict):
+    """``direct``: the plant receives τ (Section IV). ``pool``: Section III.D + V.A.
+
+    For ``pool``: vehicle commands in N / N·m go through the filter and sign
+    compensator to the six thrusters (limits ``thrust_min``..``thrust_max`` N);
+    joint commands are volts, clamped to ±``joint_command_limit``, into the
+    Maxon drives. ``add_drive_to_plant`` adds each drive's back-EMF damping
+    and reflected rotor inertia to the plant's joints.
+    """
+
+    kind: Literal["direct", "pool"] = "direct"
+    allocator: Literal["pinv", "bounded_lsq"] = "pinv"
+    thrust_max: PosFloat = 30.0
+    thrust_min: Annotated[float, Field(lt=0, allow_inf_nan=False)] = -10.0
+    thruster_time_constant: NonNegFloat = 0.0
+    thruster_deadband: NonNegFloat = 0.0
+    joint_command_limit: PosFloat = 5.0
+    filter_cutoff_hz: Annotated[float, Field(ge=0, allow_inf_nan=True)] = 0.0
+    K_w: list[NonNegFloat] = [0.0] * 9
+    anti_windup: bool = True
+    add_drive_to_plant: bool = True
+    failure: FailureConfig | None = None
+
+    _n = field_validator("K_w")(_length(9))
+
+
+class SensingConfig(Strict):
+    """``perfect``: the true state (Section IV). ``pool``: Section V.A sensors.
+
+    ``pool`` measures z (1 cm), ψ (0.5°) and q1..q5 (0.03°) only; velocities
+    are filtered differences of those measurements (cutoffs in Hz for
+    [z, ψ, q1..q5]). ``noise_scale`` multiplies the noise (not the
+    quantisation); ``dropout_rate`` is the chance a sample is missing.
+    """
+
+    kind: Literal["perfect", "pool"] = "perfect"
+    depth_accuracy: PosFloat = 0.01
+    compass_accuracy_deg: PosFloat = 0.5
+    encoder_resolution_deg: PosFloat = 0.03
+    noise_scale: NonNegFloat = 1.0
+    velocity_cutoff_hz: list[PosFloat] = list(POOL_VELOCITY_CUTOFF_HZ)
+    dropout_rate: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.0
+    #: sensor update rates, Hz (sample-and-hold); None = a fresh reading every sample
+    depth_rate_hz: PosFloat | None = None
+    compass_rate_hz: PosFloat | None = None
+
+    _n = field_validator("velocity_cutoff_hz")(_length(7))
 
 
 class AnalysisConfig(Strict):
     steady_from: NonNegFloat = 0.0
+    #: compare with the paper's Tables 2 and 3 (pool experiment)
+    paper_tables: bool = False
 
 
 class Scenario(Strict):
@@ -178,6 +240,8 @@ class Scenario(Strict):
     trajectory: TrajectoryConfig
     disturbance: DisturbanceConfig = DisturbanceConfig()
     simulation: SimulationConfig
+    actuation: ActuationConfig = ActuationConfig()
+    sensing: SensingConfig = SensingConfig()
     analysis: AnalysisConfig = AnalysisConfig()
 
     @field_validator("controller", mode="before")

@@ -58,8 +58,11 @@ __all__ = [
 DOF_NAMES = ("x", "y", "z", "psi", "q1", "q2", "q3", "q4", "q5")
 
 #: Default low-pass cutoffs of the velocity estimate for the measured DOFs
-#: [z, ψ, q1..q5], Hz (see :meth:`PoolSensors.velocity_estimator`).
-POOL_VELOCITY_CUTOFF_HZ = (1.0, 1.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+#: [z, ψ, q1..q5], Hz (see :meth:`PoolSensors.velocity_estimator`). Chosen by
+#: a closed-loop sweep of the pool experiment (README, "Pool experiment"):
+#: lower cutoffs lag and limit-cycle the high-gain z/ψ loops, higher ones
+#: pass more depth noise.
+POOL_VELOCITY_CUTOFF_HZ = (3.0, 5.0, 20.0, 20.0, 20.0, 20.0, 20.0)
 
 
 def _finite_positive(name: str, value, *, allow_zero: bool = False) -> float:
@@ -279,8 +282,8 @@ class PoolSensors:
         Parameters
         ----------
         cutoff_hz : float or (7,) array_like, optional
-            Default :data:`POOL_VELOCITY_CUTOFF_HZ`: 1 Hz for z and ψ, 5 Hz
-            for the joints. With this sensor model the resulting white-noise
+            Default :data:`POOL_VELOCITY_CUTOFF_HZ`: 3 Hz for z, 5 Hz for ψ,
+            20 Hz for the joints. With this sensor model the resulting white-noise
             velocity error is about 3 cm/s (z) and 1.6°/s (ψ), see
             :func:`velocity_noise_std`; the encoders, whose error is
             quantisation only, give at most ~0.3°/s at 5 Hz. The lags

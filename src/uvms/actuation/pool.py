@@ -1,0 +1,140 @@
+"""The pool vehicle's actuation chain, Section III.D and V.A, as one Actuation stage.
+
+The controller's command τ (9,) is in *controller units*: N and N·m for the
+vehicle DOFs [X, Y, Z, N], volts for the five joint drives (Section V's gains
+are in volts). Per sample:
+
+1. ``τ_f = filter(τ)``: first-order low-pass (optional), Section III.D;
+2. ``τ_c = τ_f + K_w·sgn(τ_f)``: the sign compensator, Eq. (23);
+3. vehicle: thrusts ``f = alloc(τ_c[:4])`` within [f_min, f_max] per thruster
+   (u = B⁺τ, Eq. 24, then clip; or bounded least squares), the wrench the
+   plant gets is ``B·f``; joints: volts clamped to ±5 V, torque
+   ``k_V·V`` (stall torque per volt; the back-EMF part −b·q̇ is carried by
+   the plant as joint damping, so it is exact within the step);
+4. anti-windup: the controller's τ(k−1) is what was *realised*, minus the
+   compensator: ``[B·f, V_clamped] − K_w·sgn(τ_f)``, i.e. τ_f itself while
+   nothing saturates and its saturated value when something does. With
+   ``anti_windup=False`` the unsaturated τ_f is fed back instead (the
+   wind-up the paper warns against; kept for the comparison test).
+
+Channels logged: ``thrust`` (n_thr,) N, ``volts`` (5,) V, ``wrench_deficit``
+(4,) N / N·m = commanded minus achieved vehicle wrench.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.base import Actuation
+from ..errors import ConfigError, ShapeError
+
+
+@dataclass
+class PoolActuationState:
+    filt: object
+    allocator: object
+    failed_now: bool = False
+    thrust: np.ndarray | None = None
+
+
+class PoolActuation(Actuation):
+    """Filter → sign compensator → thrust allocation / drive clamp, with anti-windup.
+
+    Parameters
+    ----------
+    allocator : a thruster allocator (``allocate(τ_v (4,)) -> (f, τ_achieved)``,
+        ``with_failed(mask)``), e.g. :class:`~uvms.actuation.thrusters.PseudoInverseAllocator`.
+    drives : :class:`~uvms.actuation.motors.JointDrives` (volts → torque).
+    K_w : (9,) sign-compensator gains in controller units.
+    filt : optional :class:`~uvms.control.stages.FirstOrderFilter` over 9 channels.
+    anti_windup : feed back the realised command (True, Section III.D) or the
+        unsaturated one (False).
+    failure : optional ``(thruster_index, t_fail)``: that thruster is stuck at
+        zero from ``t_fail`` s on, and the allocator reallocates over the rest.
+    thruster_time_constant : s, first-order lag of each thruster's force
+        (0: instant); ``deadband`` N: commands smaller than this give no thrust.
+    """
+
+    def __init__(
+        self,
+        allocator,
+        drives,
+        K_w,
+        *,
+        filt=None,
+        anti_windup: bool = True,
+        failure: tuple[int, float] | None = None,
+        T: float | None = None,
+        thruster_time_constant: float = 0.0,
+        deadband: float = 0.0,
+    ):
+        kw = np.asarray(K_w, dtype=float)
+        if kw.shape != (9,) or np.any(kw < 0) or not np.all(np.isfinite(kw)):
+            raise ShapeError(f"K_w must be 9 finite numbers >= 0, got {K_w!r}")
+        self.allocator = allocator
+        self.drives = drives
+        self.K_w = kw
+        self.filt = filt
+        self.anti_windup = bool(anti_windup)
+        n_thr = allocator.n_thrusters
+        if failure is not None:
+            idx, t_fail = failure
+            if not (0 <= int(idx) < n_thr):
+                raise ConfigError(f"failure thruster index must be in [0, {n_thr - 1}], got {idx}")
+            mask = np.zeros(n_thr, dtype=bool)
+            mask[int(idx)] = True
+            self._failed_alloc = allocator.with_failed(mask)
+            self._t_fail = float(t_fail)
+        else:
+            self._failed_alloc = None
+            self._t_fail = np.inf
+        if thruster_time_constant < 0 or deadband < 0:
+            raise ConfigError("thruster_time_constant and deadband must be >= 0")
+        if thruster_time_constant > 0 and T is None:
+            raise ConfigError("thruster dynamics need the sample time T")
+        self._lag = (
+            0.0
+            if thruster_time_constant == 0
+            else float(np.exp(-float(T) / thruster_time_constant))
+        )
+        self.deadband = float(deadband)
+        self._kv = np.asarray(drives.stall_torque_per_volt, dtype=float)
+        self._vlim = np.asarray(drives.command_limit, dtype=float)
+        self.channels = {"thrust": n_thr, "volts": 5, "wrench_deficit": 4}
+
+    def reset(self):
+        f = self.filt.reset() if self.filt is not None else None
+        return PoolActuationState(
+            filt=f, allocator=self.allocator, thrust=np.zeros(self.allocator.n_thrusters)
+        )
+
+    def apply(self, state, tau_cmd, t):
+        x = self.filt.apply(state.filt, tau_cmd) if self.filt is not None else tau_cmd
+        comp = self.K_w * np.sign(x)
+        cmd = x + comp
+        if not state.failed_now and t >= self._t_fail:
+            state.allocator = self._failed_alloc
+            state.failed_now = True
+        f_cmd, _ = state.allocator.allocate(cmd[:4])
+        if self.deadband > 0:
+            f_cmd = np.where(np.abs(f_cmd) < self.deadband, 0.0, f_cmd)
+        if self._lag > 0:
+            state.thrust = self._lag * state.thrust + (1.0 - self._lag) * f_cmd
+            f = state.thrust.copy()
+        else:
+            f = f_cmd
+        wrench = state.allocator.B @ f
+        volts = np.clip(cmd[4:], -self._vlim, self._vlim)
+        tau_app = np.empty(9)
+        tau_app[:4] = wrench
+        tau_app[4:] = self._kv * volts
+        if self.anti_windup:
+            fb = np.empty(9)
+            fb[:4] = wrench
+            fb[4:] = volts
+            fb -= comp
+        else:
+            fb = x
+        return tau_app, fb, (f, volts, cmd[:4] - wrench)
