@@ -1,8 +1,10 @@
-"""Closed-loop rate of paper-sim per integrator, and DTDE step latency.
+"""Closed-loop rate of paper-sim per integrator, the pool run, and DTDE step latency.
 
 Prints control steps per second (plant + controller + logging, the whole
 simulator loop, after JIT warm-up) for each integrator with one plant step
-per control step, and the DTDE step latency (median and p99, µs).
+per control step; the wall time of the 200,000-step pool-experiment loop
+(sensing, DTDE, actuation chain, plant); and the DTDE step latency (median
+and p99, µs).
 
     python benchmarks/bench_loop.py [--repeats 3] [--scenario paper-sim]
 """
@@ -19,13 +21,14 @@ import numpy as np
 from uvms.scenarios.loader import build, load_scenario, run_setup
 
 
-def loop_rate(scenario: str, integrator: str, repeats: int) -> tuple[float, int]:
+def loop_rate(scenario: str, integrator: str | None, repeats: int) -> tuple[float, int]:
     setup = build(load_scenario(scenario))
-    run_setup(setup, integrator=integrator, duration=0.05)  # JIT warm-up
+    kw = {} if integrator is None else {"integrator": integrator, "substeps": 1}
+    run_setup(setup, **kw, duration=0.05)  # JIT warm-up
     best = 0.0
     steps = 0
     for _ in range(repeats):
-        r = run_setup(setup, integrator=integrator, substeps=1)
+        r = run_setup(setup, **kw)
         assert r.success, r.message
         steps = r.steps
         best = max(best, r.steps / r.wall_s)
@@ -62,6 +65,9 @@ def main() -> None:
         rate, steps = loop_rate(args.scenario, integ, args.repeats)
         print(f"{args.scenario} {integ:>20}: {rate:>9,.0f} control steps/s "
               f"({steps} steps in {steps / rate:.3f} s)")  # fmt: skip
+    rate, steps = loop_rate("pool-experiment", None, args.repeats)
+    print(f"pool-experiment (as configured): {rate:>9,.0f} control steps/s "
+          f"({steps} steps in {steps / rate:.2f} s)")  # fmt: skip
     med, p99 = dtde_latency(args.scenario)
     print(f"DTDE step latency: median {med:.2f} µs, p99 {p99:.2f} µs")
 

@@ -68,3 +68,39 @@ def test_anti_windup_reduces_overshoot_after_saturating_step():
     # command follows the designed error dynamics (rate K_P/(1+K_D)) without
     assert over_wu > 2 * D, over_wu / D
     assert over_aw < 0.1 * over_wu, (over_aw / D, over_wu / D)
+
+
+@pytest.mark.parametrize("variant", [
+    [],
+    ["actuation.filter_cutoff_hz=300", "actuation.thruster_deadband=0.5"],
+    ["actuation.thruster_time_constant=0.05", "actuation.anti_windup=false"],
+    ["actuation.failure={thruster=3, at=0.0}"],
+])  # fmt: skip
+def test_compiled_actuation_matches_reference_path(variant):
+    setup = build(load_scenario("pool-experiment", variant))
+    act = setup.actuation
+    rng = np.random.default_rng(0)
+    s_fast, s_ref = act.reset(), act.reset()
+    for k in range(300):
+        tau = rng.normal(0, 20, 9)
+        tau[:2] = 0.0
+        t = k * 1e-4
+        fast = act.apply(s_fast, tau, t)
+        ref = act.apply_reference(s_ref, tau, t)
+        np.testing.assert_allclose(fast[0], ref[0], atol=1e-12)
+        np.testing.assert_allclose(fast[1], ref[1], atol=1e-12)
+        for a, b in zip(fast[2], ref[2], strict=True):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+@pytest.mark.parametrize("variant", [[], ["sensing.dropout_rate=0.05"]])
+def test_compiled_sensing_matches_reference_path(variant):
+    fast = build(load_scenario("pool-experiment", variant))
+    slow = build(load_scenario("pool-experiment", variant))
+    slow.sensing.compiled = False
+    assert fast.sensing.compiled
+    a = run_setup(fast, duration=0.6)  # crosses noise-block refills (4096 samples)
+    b = run_setup(slow, duration=0.6)
+    np.testing.assert_array_equal(a.zeta_meas, b.zeta_meas)
+    np.testing.assert_array_equal(a.xi_meas, b.xi_meas)
+    np.testing.assert_array_equal(a.zeta, b.zeta)

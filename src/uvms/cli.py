@@ -101,6 +101,8 @@ def cmd_run(args) -> int:
     print(_fmt_table(m))
     for extra in m.get("printed_tables", []):
         print(extra)
+    for line in m.get("fault_lines", []):
+        print(line)
     rate = m["steps_per_s"] or 0.0
     print(f"simulation loop: {m['sim_wall_s']:.2f} s ({rate:,.0f} steps/s)")
     print(f"success: {m['success']} ({m['message']})")

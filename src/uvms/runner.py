@@ -78,6 +78,56 @@ def metrics_dict(setup, result, steady_from: float) -> dict:
     }
 
 
+def fault_report(setup, result) -> dict:
+    """Figures of the runtime faults a scenario injects (empty when it injects none)."""
+    out: dict = {}
+    lines = []
+    sc = setup.scenario
+    deficit = result.channels.get("wrench_deficit")
+    fail = getattr(sc.actuation, "failure", None)
+    if deficit is not None and fail is not None and result.steps:
+        m = result.t >= fail.at
+        d = deficit[m] if np.any(m) else deficit[:0]
+        rms = np.sqrt(np.mean(d**2, axis=0)) if d.size else np.zeros(4)
+        mx = np.abs(d).max(axis=0) if d.size else np.zeros(4)
+        out["wrench_deficit"] = {
+            "components": ["X [N]", "Y [N]", "Z [N]", "N [N m]"],
+            "from_s": fail.at,
+            "failed_thruster": fail.thruster,
+            "rms": rms.tolist(),
+            "max": mx.tolist(),
+        }
+        lines.append(
+            f"thruster index {fail.thruster} (T{fail.thruster + 1}) failed at {fail.at:g} s; "
+            "wrench the other thrusters could not achieve (X, Y, Z [N], N [N m]): RMS "
+            + ", ".join(f"{v:.3g}" for v in rms)
+            + "; max "
+            + ", ".join(f"{v:.3g}" for v in mx)
+        )
+    drops = int(result.info.get("dropouts", 0))
+    if sc.sensing.kind != "perfect" and sc.sensing.dropout_rate > 0:
+        out["dropouts"] = drops
+        lines.append(
+            f"sensor dropouts: {drops} missing samples, each replaced by the last valid one"
+        )
+    if sc.simulation.period_jitter > 0 and result.steps > 1:
+        periods = np.diff(result.t)
+        out["period_jitter"] = {
+            "fraction": sc.simulation.period_jitter,
+            "period_min_s": float(periods.min()),
+            "period_max_s": float(periods.max()),
+            "period_std_s": float(periods.std()),
+        }
+        lines.append(
+            f"control period jitter ±{100 * sc.simulation.period_jitter:g} %: periods "
+            f"{periods.min() * 1e3:.4g}..{periods.max() * 1e3:.4g} ms "
+            f"(nominal {result.T * 1e3:g} ms)"
+        )
+    if lines:
+        out["fault_lines"] = lines
+    return out
+
+
 def run_scenario(
     name_or_path: str,
     out_dir: str | Path | None = None,
@@ -99,10 +149,22 @@ def run_scenario(
     atomic_write_text(out / "scenario.toml", as_run)
     resolved = {"overrides": list(overrides or []), "scenario_resolved": data}
     _manifest(out, as_run, scenario, "running", resolved)
+    try:
+        return _run_and_write(setup, out, as_run, resolved, warn_msgs, progress, figures)
+    except KeyboardInterrupt:
+        # a Ctrl-C outside the simulation loop (e.g. while writing figures)
+        resolved.update(message="interrupted while writing results")
+        _manifest(out, as_run, scenario, "interrupted", resolved)
+        raise
+
+
+def _run_and_write(setup, out, as_run, resolved, warn_msgs, progress, figures) -> RunOutput:
+    scenario = setup.scenario
     result = run_setup(setup, progress=progress)
     steady = scenario.analysis.steady_from
     metrics = metrics_dict(setup, result, steady)
     metrics["warnings"] = warn_msgs
+    metrics.update(fault_report(setup, result))
     if scenario.analysis.paper_tables:
         from .analysis.metrics import tracking_metrics
         from .analysis.paper_tables import format_tables, tables

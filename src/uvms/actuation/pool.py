@@ -25,10 +25,55 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ..control.base import Actuation
 from ..errors import ConfigError, ShapeError
+
+
+@nb.njit(cache=True)
+def _apply_pinv(
+    tau_cmd, K_w, filt_a, filt_y, use_filter, P, B, lo, hi, deadband, lag, thrust, kv, vlim,
+    anti_windup, tau_app, fb, f_out, volts, deficit,
+):  # fmt: skip
+    """Compiled twin of :meth:`PoolActuation.apply` for the pseudo-inverse allocator."""
+    x = np.empty(9)
+    cmd = np.empty(9)
+    comp = np.empty(9)
+    for i in range(9):
+        xi = tau_cmd[i]
+        if use_filter:
+            filt_y[i] = filt_a[i] * filt_y[i] + (1.0 - filt_a[i]) * xi
+            xi = filt_y[i]
+        x[i] = xi
+        sg = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
+        comp[i] = K_w[i] * sg
+        cmd[i] = xi + comp[i]
+    n_thr = P.shape[0]
+    for j in range(n_thr):
+        s = 0.0
+        for c in range(4):
+            s += P[j, c] * cmd[c]
+        s = min(max(s, lo[j]), hi[j])
+        if deadband > 0.0 and abs(s) < deadband:
+            s = 0.0
+        if lag > 0.0:
+            thrust[j] = lag * thrust[j] + (1.0 - lag) * s
+            s = thrust[j]
+        f_out[j] = s
+    for c in range(4):
+        w = 0.0
+        for j in range(n_thr):
+            w += B[c, j] * f_out[j]
+        tau_app[c] = w
+        deficit[c] = cmd[c] - w
+        fb[c] = w - comp[c] if anti_windup else x[c]
+    for j in range(5):
+        v = min(max(cmd[4 + j], -vlim[j]), vlim[j])
+        volts[j] = v
+        tau_app[4 + j] = kv[j] * v
+        fb[4 + j] = v - comp[4 + j] if anti_windup else x[4 + j]
 
 
 @dataclass
@@ -55,6 +100,8 @@ class PoolActuation(Actuation):
         zero from ``t_fail`` s on, and the allocator reallocates over the rest.
     thruster_time_constant : s, first-order lag of each thruster's force
         (0: instant); ``deadband`` N: commands smaller than this give no thrust.
+    compiled : use the numba twin of :meth:`apply_reference` for the
+        pseudo-inverse allocator (tested equal to it).
     """
 
     def __init__(
@@ -69,6 +116,7 @@ class PoolActuation(Actuation):
         T: float | None = None,
         thruster_time_constant: float = 0.0,
         deadband: float = 0.0,
+        compiled: bool = True,
     ):
         kw = np.asarray(K_w, dtype=float)
         if kw.shape != (9,) or np.any(kw < 0) or not np.all(np.isfinite(kw)):
@@ -103,6 +151,9 @@ class PoolActuation(Actuation):
         self._kv = np.asarray(drives.stall_torque_per_volt, dtype=float)
         self._vlim = np.asarray(drives.command_limit, dtype=float)
         self.channels = {"thrust": n_thr, "volts": 5, "wrench_deficit": 4}
+        self.compiled = bool(compiled)
+        self._filt_a = np.zeros(9) if filt is None else np.asarray(filt.a, float) * np.ones(9)
+        self._no_filter = np.zeros(9)
 
     def reset(self):
         f = self.filt.reset() if self.filt is not None else None
@@ -110,13 +161,37 @@ class PoolActuation(Actuation):
             filt=f, allocator=self.allocator, thrust=np.zeros(self.allocator.n_thrusters)
         )
 
-    def apply(self, state, tau_cmd, t):
-        x = self.filt.apply(state.filt, tau_cmd) if self.filt is not None else tau_cmd
-        comp = self.K_w * np.sign(x)
-        cmd = x + comp
+    def _update_failure(self, state, t: float) -> None:
         if not state.failed_now and t >= self._t_fail:
             state.allocator = self._failed_alloc
             state.failed_now = True
+
+    def apply(self, state, tau_cmd, t):
+        if self.compiled and hasattr(state.allocator, "B_pinv"):
+            self._update_failure(state, t)
+            if hasattr(state.allocator, "B_pinv"):
+                return self._apply_compiled(state, tau_cmd)
+        return self.apply_reference(state, tau_cmd, t)
+
+    def _apply_compiled(self, state, tau_cmd):
+        al = state.allocator
+        n_thr = al.n_thrusters
+        tau_app, fb = np.empty(9), np.empty(9)
+        f, volts, deficit = np.empty(n_thr), np.empty(5), np.empty(4)
+        use_filter = self.filt is not None
+        _apply_pinv(
+            tau_cmd, self.K_w, self._filt_a, state.filt if use_filter else self._no_filter,
+            use_filter, al.B_pinv, al.B, al._lo, al._hi, self.deadband, self._lag,
+            state.thrust, self._kv, self._vlim, self.anti_windup, tau_app, fb, f, volts, deficit,
+        )  # fmt: skip
+        return tau_app, fb, (f, volts, deficit)
+
+    def apply_reference(self, state, tau_cmd, t):
+        """The readable numpy path (and the one for the bounded LSQ allocator)."""
+        self._update_failure(state, t)
+        x = self.filt.apply(state.filt, tau_cmd) if self.filt is not None else tau_cmd
+        comp = self.K_w * np.sign(x)
+        cmd = x + comp
         f_cmd, _ = state.allocator.allocate(cmd[:4])
         if self.deadband > 0:
             f_cmd = np.where(np.abs(f_cmd) < self.deadband, 0.0, f_cmd)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import PhysicsError
 from .params import GRAVITY, UVMSParams
 
 #: ξ index for each Pinocchio velocity index: v_pin = ξ[V_PERM].
@@ -120,8 +121,25 @@ def strip_added_inertia(direction: np.ndarray, length: float, per_length: float)
     return out
 
 
+def link_inertia_com(i: int, mass: float, length: float, radius: float) -> np.ndarray:
+    """Inertia of link i (a solid cylinder along its direction) about its centre, kg·m²."""
+    d = _LINK_DIRS[i]
+    axial = 0.5 * mass * radius**2
+    trans = mass * (3 * radius**2 + length**2) / 12.0
+    return trans * (np.eye(3) - np.outer(d, d)) + axial * np.outer(d, d)
+
+
 def chain_arrays(p: UVMSParams) -> ChainArrays:
-    """Derive the flat chain description from the parameters."""
+    """Derive the flat chain description from the parameters.
+
+    Raises :class:`~uvms.errors.PhysicsError` if the derived inertias are not
+    finite (absurdly large inputs).
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _chain_arrays(p)
+
+
+def _chain_arrays(p: UVMSParams) -> ChainArrays:
     veh, arm = p.vehicle, p.arm
     lengths = np.array(arm.lengths)
     masses = np.array(arm.masses)
@@ -143,11 +161,8 @@ def chain_arrays(p: UVMSParams) -> ChainArrays:
     for i in range(5):
         d = _LINK_DIRS[i]
         length, m, r = lengths[i], masses[i], radii[i]
-        axial = 0.5 * m * r**2
-        trans = m * (3 * r**2 + length**2) / 12.0
-        i_com = trans * (np.eye(3) - np.outer(d, d)) + axial * np.outer(d, d)
         cg[i + 1] = 0.5 * length * d
-        inertia_rb[i + 1] = spatial_inertia(m, cg[i + 1], i_com)
+        inertia_rb[i + 1] = spatial_inertia(m, cg[i + 1], link_inertia_com(i, m, length, r))
         if hydro:
             per_len = arm.added_mass_coefficient * rho * np.pi * r**2
             inertia_a[i + 1] = strip_added_inertia(d, length, per_len)
@@ -169,6 +184,13 @@ def chain_arrays(p: UVMSParams) -> ChainArrays:
     if on_restoring:
         net_b[0] = veh.net_buoyancy
         net_b[1:] = arm.net_buoyancy
+    for name, arr in (("rigid inertia", inertia_rb), ("added mass", inertia_a),
+                      ("drag", strip_coef)):  # fmt: skip
+        if not np.all(np.isfinite(arr)):
+            raise PhysicsError(
+                f"the plant's {name} is not finite: a mass, length, diameter or density is "
+                "too large to compute with; use physical values"
+            )
     return ChainArrays(
         joint_pos=joint_pos,
         joint_axis=_JOINT_AXES.copy(),
@@ -218,9 +240,9 @@ def pinocchio_model(p: UVMSParams):
         placement = pin.SE3(np.eye(3), ch.joint_pos[i].copy())
         jid = model.addJoint(parent, joint_models[i](), placement, f"q{i + 1}")
         m = p.arm.masses[i]
-        com = ch.cg[i + 1]
-        i_com = ch.inertia_rb[i + 1][3:, 3:] - m * skew(com).T @ skew(com)
-        model.appendBodyToJoint(jid, pin.Inertia(m, com.copy(), i_com), pin.SE3.Identity())
+        com = ch.cg[i + 1].copy()
+        i_com = link_inertia_com(i, m, p.arm.lengths[i], 0.5 * p.arm.diameters[i])
+        model.appendBodyToJoint(jid, pin.Inertia(m, com, i_com), pin.SE3.Identity())
         model.addFrame(pin.Frame(f"link{i + 1}", jid, 0, pin.SE3.Identity(), pin.FrameType.BODY))
         parent = jid
     ee = model.addFrame(

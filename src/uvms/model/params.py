@@ -116,15 +116,16 @@ class VehicleParams:
     @property
     def rigid_inertia(self) -> np.ndarray:
         """(3,) principal moments of a uniform box about its centre, kg·m²."""
-        length, width, height = self.size
-        m = self.mass
-        return np.array(
-            [
-                m * (width**2 + height**2) / 12.0,
-                m * (length**2 + height**2) / 12.0,
-                m * (length**2 + width**2) / 12.0,
-            ]
-        )
+        length, width, height = np.asarray(self.size, dtype=float)
+        m = float(self.mass)
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.array(
+                [
+                    m * (width**2 + height**2) / 12.0,
+                    m * (length**2 + height**2) / 12.0,
+                    m * (length**2 + width**2) / 12.0,
+                ]
+            )
 
 
 @dataclass(frozen=True)

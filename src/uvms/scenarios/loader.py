@@ -86,7 +86,7 @@ def _format_validation(err: ValidationError, data: dict, root: type[BaseModel]) 
             shown = json.dumps(value, default=str) if not isinstance(value, dict) else "{...}"
             if len(shown) > 80:
                 shown = shown[:77] + "..."
-            lines.append(f"{path} = {shown}: {e['msg']}")
+            lines.append(f"{path} = {shown}: {e['msg'].removeprefix('Value error, ')}")
     extra = len(err.errors()) - 5
     if extra > 0:
         lines.append(f"... and {extra} more problem(s)")

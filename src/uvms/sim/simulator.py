@@ -226,7 +226,7 @@ def simulate(
         k_done = max(k, 0)
         message = f"interrupted at t = {k_done * T:.6g} s (step {k_done} of {n_steps})"
     wall = time.perf_counter() - t0
-    if progress is not None:
+    if progress is not None and not interrupted:
         progress(k_done, n_steps)
 
     sl = slice(0, k_done)
