@@ -4,6 +4,7 @@ import copy
 import math
 import tomllib
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -76,8 +77,9 @@ def mutated(draw):
     return data
 
 
+@pytest.mark.filterwarnings("ignore:Eq. \\(22\\) violated")
 @settings(
-    max_examples=300,
+    max_examples=400,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
