@@ -81,6 +81,9 @@ __all__ = [
     "LinearResponse",
     "Margins",
     "closed_loop_matrix",
+    "coupled_closed_loop_matrix",
+    "coupled_spectral_radius",
+    "coupled_zoh_plant",
     "dtde_jury",
     "eq14_roots",
     "eq22_ok",
@@ -1159,3 +1162,163 @@ def plot_stability_maps(
     ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
     fig.savefig(paths[1], dpi=dpi)
     return paths
+
+
+# --------------------------------------------------------------------------- coupled (n-DOF) loop
+
+
+def _square(name: str, value, n: int | None = None) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        arr = np.diag(arr)
+    if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or (n is not None and arr.shape[0] != n):
+        want = "a square matrix" if n is None else f"({n}, {n}) or ({n},)"
+        raise ShapeError(f"{name} must be {want}, got shape {np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} must be finite")
+    return arr
+
+
+def coupled_zoh_plant(M, D, T: float, B=None) -> tuple[np.ndarray, np.ndarray]:
+    r"""Exact ZOH map of the n-DOF linear plant ``M v̇ + D v = B τ``, ``ẋ = v``.
+
+    The multi-DOF counterpart of :func:`zoh_plant`, with the full (coupled)
+    inertia and damping matrices:
+
+    .. math::
+
+        \begin{bmatrix} x \\ v \end{bmatrix}_{k+1}
+        = \Phi \begin{bmatrix} x \\ v \end{bmatrix}_k + \Gamma\,\tau(k).
+
+    Parameters
+    ----------
+    M : (n, n) array_like
+        Inertia incl. added mass, symmetric positive definite (kg, kg·m²).
+    D : (n, n) or (n,) array_like
+        Linear(ised) damping (N·s/m, N·m·s/rad); a vector is a diagonal.
+    T : float
+        Sample time, s.
+    B : (n,) or (n, n) array_like, optional
+        Input gain from the command to the generalized force (e.g. N·m per
+        volt for a voltage-driven joint); default identity.
+
+    Returns
+    -------
+    Phi : (2n, 2n) ndarray
+    Gamma : (2n, n) ndarray
+        Response to a unit command held over the sample.
+    """
+    M = _square("M", M)
+    n = M.shape[0]
+    D = _square("D", D, n)
+    T = _positive("T", T)
+    try:
+        np.linalg.cholesky(0.5 * (M + M.T))
+    except np.linalg.LinAlgError:
+        raise PhysicsError("M must be symmetric positive definite") from None
+    Minv = np.linalg.inv(M)
+    Bm = np.eye(n) if B is None else _square("B", B, n)
+    F = np.zeros((3 * n, 3 * n))
+    F[:n, n : 2 * n] = np.eye(n)
+    F[n : 2 * n, n : 2 * n] = -Minv @ D
+    F[n : 2 * n, 2 * n :] = Minv @ Bm
+    E = expm(F * T)
+    return E[: 2 * n, : 2 * n].copy(), E[: 2 * n, 2 * n :].copy()
+
+
+def coupled_closed_loop_matrix(
+    law: str,
+    M,
+    D,
+    *,
+    Mbar,
+    K_P,
+    K_D,
+    T: float,
+    B=None,
+    **law_kw,
+) -> np.ndarray:
+    r"""Regulation closed loop of all DOFs at once, with the plant's full M and D.
+
+    The per-DOF loop (:func:`closed_loop_matrix`) takes one diagonal entry
+    M_ii and d_ii and ignores the off-diagonal inertia, which couples, e.g.,
+    the arm's pitch joints strongly. Here the plant is :func:`coupled_zoh_plant`
+    and each law acts on every DOF with its diagonal gains, as in the
+    simulator, so the loop is exact for the linearised n-DOF plant (J = I:
+    heading frozen, coordinates along the body axes).
+
+    State ordering: the per-DOF blocks of :func:`state_names` stacked as
+    vectors, e.g. ``[x(n), v(n), τ(k−1)(n)]`` for dtde.
+
+    Parameters
+    ----------
+    law : {"dtde", "tdc", "tde"}
+    M : (n, n) array_like
+        kg (kg·m²), SPD.
+    D : (n, n) or (n,) array_like
+        N·s/m (N·m·s/rad).
+    Mbar : (n,) or (n, n) array_like
+        M̄ (not M̄'), kg (kg·m²); for dtde M̄' = M̄/T.
+    K_P, K_D : (n,) or (n, n) array_like
+        Per-law units as in :func:`closed_loop_matrix`.
+    T : float
+        Sample time, s.
+    B : (n,) or (n, n) array_like, optional
+        Input gain, as :func:`coupled_zoh_plant`; M̄ is then in command units.
+    **law_kw
+        ``f_c`` (Hz, scalar or (n,)) for ``"tde"``; nothing else.
+
+    Returns
+    -------
+    A_cl : (k·n, k·n) ndarray
+        k = 3, 4, 5 for dtde, tdc, tde. With diagonal M and D its eigenvalues
+        are the union of the per-DOF loops' eigenvalues.
+    """
+    law = _check_law(law)
+    Phi, Gam = coupled_zoh_plant(M, D, T, B)
+    n = Gam.shape[1]
+    Mb = _square("Mbar", Mbar, n)
+    Kp = _square("K_P", K_P, n)
+    Kd = _square("K_D", K_D, n)
+    unknown = sorted(set(law_kw) - set(_LAW_KW[law]))
+    if unknown:
+        raise ConfigError(
+            f"unknown keyword argument(s) {unknown} for law {law!r}; "
+            f"valid: {list(_LAW_KW[law]) or 'none'}"
+        )
+    eye, zero = np.eye(n), np.zeros((n, n))
+    a_rows = None
+    if law == "dtde":
+        Mp = Mb / T
+        K = np.hstack([-Mp @ Kp, -Mp @ (eye + Kd), eye])
+    elif law == "tdc":
+        K = np.hstack([-Mb @ Kp, -Mb @ (Kd + eye / T), eye, Mb / T])
+    else:
+        if "f_c" not in law_kw:
+            raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
+        f_c = np.broadcast_to(np.asarray(law_kw["f_c"], dtype=float), (n,))
+        if not np.all(f_c > 0.0):
+            raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {law_kw['f_c']!r}")
+        alpha = np.diag(np.exp(-2.0 * np.pi * f_c * T))
+        g = (eye - alpha) / T
+        a_rows = np.hstack([zero, g, zero, -g, alpha])
+        K = np.hstack([-Mb @ Kp, -Mb @ Kd, eye, zero, zero]) - Mb @ a_rows
+    size = K.shape[1]
+    A = np.zeros((size, size))
+    A[: 2 * n, : 2 * n] = Phi
+    A[: 2 * n, :] += Gam @ K
+    A[2 * n : 3 * n, :] = K
+    if size >= 4 * n:
+        A[3 * n : 4 * n, n : 2 * n] = eye
+    if a_rows is not None:
+        A[4 * n :, :] = a_rows
+    return A
+
+
+def coupled_spectral_radius(law: str, M, D, *, Mbar, K_P, K_D, T: float, B=None, **law_kw) -> float:
+    """ρ of :func:`coupled_closed_loop_matrix` (``inf`` if it overflows). Same parameters."""
+    with np.errstate(all="ignore"):
+        A = coupled_closed_loop_matrix(law, M, D, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T, B=B, **law_kw)
+    if not np.all(np.isfinite(A)):
+        return math.inf
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
