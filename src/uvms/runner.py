@@ -160,6 +160,9 @@ def run_scenario(
 
 def _run_and_write(setup, out, as_run, resolved, warn_msgs, progress, figures) -> RunOutput:
     scenario = setup.scenario
+    # compile every kernel first (cached after the first time), so that
+    # sim_wall_s measures the loop, not numba
+    run_setup(setup, duration=2 * setup.controller.T)
     result = run_setup(setup, progress=progress)
     steady = scenario.analysis.steady_from
     metrics = metrics_dict(setup, result, steady)
