@@ -101,3 +101,15 @@ def test_eq22_violation_warns_or_fails_strict(tmp_path, capsys):
     assert "Eq. (22) violated" in err and "DOF q5" in err
     assert main(["run", "paper-sim", "--out", str(tmp_path / "b"), "--strict", *bad]) == 2
     assert "Eq. (22) violated" in capsys.readouterr().err
+
+
+def test_result_files_are_readable_like_plain_files(tmp_path):
+    import os
+    import stat
+
+    run_scenario("paper-sim", tmp_path, SHORT, figures=False)
+    mask = os.umask(0)
+    os.umask(mask)
+    for name in ("metrics.json", "trajectory.npz", "manifest.json"):
+        mode = stat.S_IMODE((tmp_path / name).stat().st_mode)
+        assert mode == 0o666 & ~mask, (name, oct(mode))
