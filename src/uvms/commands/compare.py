@@ -1,0 +1,101 @@
+"""``uvms compare SCENARIO --controllers dtde,tdc,pid,ctc [--seeds N] [--out DIR]``."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import sys
+from pathlib import Path
+
+HELP = """Run several controllers on the identical scenario (plant, reference, disturbance,
+actuation, sensing, noise seed) and print a table of RMS / max error per DOF, end-effector
+RMS / max, control effort RMS, control total variation sum |tau(k) - tau(k-1)| and the
+fraction of time saturated. Writes comparison.json and overlay figures of error and effort.
+
+controllers: dtde (the paper's gains), dtde-tuned, tdc, tde, pid, ctc, smc (gains from the
+one tuning procedure for this run's sensing: tuned-<kind>-clean with perfect sensing,
+tuned-<kind> with noise; force one with -clean / -robust, e.g. tdc-robust), ctc+30 / ctc-15
+(ctc with every model factor x 1.30 / 0.85), or a scenario name / .toml file whose
+[controller] to use."""
+
+
+def register(subparsers) -> None:
+    sp = subparsers.add_parser(
+        "compare",
+        help="run controllers side by side on one scenario and tabulate the results",
+        description=HELP,
+    )
+    sp.add_argument("scenario", help="built-in name (see `uvms list`) or path to a .toml file")
+    sp.add_argument(
+        "--controllers", default="dtde,tdc,pid,ctc", metavar="LIST",
+        help="comma-separated controllers (default dtde,tdc,pid,ctc)",
+    )  # fmt: skip
+    sp.add_argument(
+        "--seeds", type=int, default=1, metavar="N",
+        help="runs per controller, seeds s0..s0+N-1; report mean and spread (default 1)",
+    )  # fmt: skip
+    sp.add_argument(
+        "--noise",
+        type=float,
+        default=None,
+        metavar="SCALE",
+        help="pool-sensor noise on all nine DOFs at SCALE x the pool accuracy, velocities "
+        "estimated from the noisy positions (default: the scenario's own sensing)",
+    )
+    sp.add_argument(
+        "--velocity-cutoff", metavar="HZ[,HZ]", default=None,
+        help="with --noise: velocity-estimate cutoffs, 1, 2 (vehicle,joints) or 9 numbers "
+        "(default 1 Hz vehicle, 5 Hz joints: the pool sensor module's)",
+    )  # fmt: skip
+    sp.add_argument(
+        "--out", metavar="DIR", help="output directory (default runs/compare-NAME-TIME)"
+    )
+    sp.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario value, TOML syntax, repeatable",
+    )  # fmt: skip
+    sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    sp.add_argument("--quiet", action="store_true", help="no progress output")
+    sp.set_defaults(func=cmd_compare)
+
+
+def cmd_compare(args) -> int:
+    from ..analysis.compare import format_table, run_comparison, write_comparison
+    from ..errors import ConfigError
+
+    if args.seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.noise is not None and not args.noise >= 0:
+        raise ConfigError(f"--noise must be >= 0, got {args.noise}")
+    progress = None
+    if not args.quiet:
+        from ..cli import Progress
+
+        bars: dict = {}
+
+        def progress(label, k, n):
+            bar = bars.setdefault(label, Progress(label))
+            bar(k, n)
+
+    tokens = [t for t in args.controllers.split(",") if t.strip()]
+    cut = None
+    if args.velocity_cutoff is not None:
+        try:
+            cut = [float(x) for x in args.velocity_cutoff.split(",")]
+        except ValueError:
+            raise ConfigError(
+                f"--velocity-cutoff must be comma-separated numbers, got {args.velocity_cutoff!r}"
+            ) from None
+        if args.noise is None:
+            raise ConfigError("--velocity-cutoff needs --noise (it configures that sensing)")
+    comp = run_comparison(
+        args.scenario, tokens, seeds=args.seeds, noise=args.noise, velocity_cutoff_hz=cut,
+        overrides=args.set, progress=progress,
+    )  # fmt: skip
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out) if args.out else Path("runs") / f"compare-{comp.scenario}-{stamp}"
+    write_comparison(comp, out, figures=not args.no_figures)
+    for w in comp.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(format_table(comp))
+    print(f"results in {out}/")
+    return 0 if all(r["success"] for r in comp.rows) else 1

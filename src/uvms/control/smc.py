@@ -1,0 +1,156 @@
+"""Model-based sliding-mode control with a smooth boundary layer (UUV Simulator's MB-SMC).
+
+The law of UUV Simulator's ``rov_mb_sm_controller`` (uuvsimulator/uuv_simulator,
+``uuv_trajectory_control``), with its defaults of no integral term in the
+surface and a constant (non-adaptive) uncertainty bound, written for the
+9-DOF UVMS (inertial errors, J⁻¹ = Jᵀ, Eq. 3):
+
+.. math::
+
+    s = \\dot e + Λ e, \\qquad a_r = J^{-1}\\big(\\ddot ζ_d + Λ \\dot e - \\dot J ξ\\big)
+
+    τ = \\underbrace{\\hat M(ζ) a_r - \\hat f(ζ, ξ)}_{\\text{equivalent control}}
+        + J^{T}\\Big(K s + ρ \\tfrac{2}{π} \\arctan(c\\, s)\\Big)
+
+The arctan is the boundary layer: it replaces sgn(s) by a slope-c ramp of
+width ~1/c, trading the ideal sliding mode's invariance for no chattering.
+M̂, f̂ are the plant model with the same model-error factors as
+:mod:`uvms.control.ctc`. Units per DOF: Λ 1/s, K N·s/m (N·m·s/rad),
+ρ N (N·m), c s/m (s/rad). Stateless.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numba as nb
+import numpy as np
+from pydantic import Field
+
+from ..errors import PhysicsError
+from ..model.plant import UVMS
+from ..scenarios.schema import PosFloat, Strict
+from .base import Controller
+from .ctc import ModelErrorConfig, _inv_gain, model_inverse_dynamics, model_with_error
+from .dtde import _diag
+from .tdc import check_T, controlled_mask, desired_acceleration, nine
+
+__all__ = ["SMC", "SMCConfig", "SMCState", "smc_law"]
+
+
+@nb.njit(cache=True)
+def smc_law(P, lam, k, rho, c_bl, controlled, inv_gain, zeta, xi, ref, out):
+    """Sliding-mode law into ``out`` (n,)."""
+    n = zeta.shape[0]
+    zero = np.zeros(n)
+    acc = np.empty(n)
+    # a_r: ζ̈_d + Λ ė − J̇ξ, in the body frame
+    desired_acceleration(zero, lam, controlled, zeta, xi, ref, acc)
+    model_inverse_dynamics(P, zeta, xi, acc, controlled, inv_gain, out)
+    c = math.cos(zeta[3])
+    s_ = math.sin(zeta[3])
+    zd0 = c * xi[0] - s_ * xi[1]
+    zd1 = s_ * xi[0] + c * xi[1]
+    w = np.zeros(n)
+    for i in range(n):
+        if not controlled[i]:
+            continue
+        if i == 0:
+            zdot = zd0
+        elif i == 1:
+            zdot = zd1
+        else:
+            zdot = xi[i]
+        s = (ref[1, i] - zdot) + lam[i] * (ref[0, i] - zeta[i])
+        w[i] = k[i] * s + rho[i] * (2.0 / math.pi) * math.atan(c_bl[i] * s)
+    out[0] += (c * w[0] + s_ * w[1]) * inv_gain[0]
+    out[1] += (-s_ * w[0] + c * w[1]) * inv_gain[1]
+    for i in range(2, n):
+        out[i] += w[i] * inv_gain[i]
+    for i in range(n):
+        if not controlled[i]:
+            out[i] = 0.0
+
+
+@dataclass
+class SMCState:
+    """The sliding-mode law keeps no state."""
+
+
+class SMC(Controller):
+    """Model-based sliding mode with an arctan boundary layer (module docstring).
+
+    Parameters
+    ----------
+    T : float
+        Sample time, s.
+    model : UVMS
+        The controller's model (:func:`uvms.control.ctc.model_with_error`).
+    Lambda : (n,) 1/s, surface slope.  K : (n,) linear gain on s.
+    rho : (n,) robust-term amplitude.  c : (n,) boundary-layer slope.
+    controlled : (n,) bool.  input_gain : (n,), optional (see CTC).
+    """
+
+    def __init__(self, T, model: UVMS, Lambda, K, rho, c, *, controlled=None, input_gain=None, n=9):
+        if not isinstance(model, UVMS):
+            raise PhysicsError(f"model must be a UVMS, got {type(model).__name__}")
+        self.T = check_T(T)
+        self.n = n
+        self.model = model
+        self.Lambda = _diag("Lambda", Lambda, n)
+        self.K = _diag("K", K, n)
+        self.rho = _diag("rho", rho, n)
+        self.c = _diag("c", c, n)
+        for name in ("Lambda", "K", "rho", "c"):
+            if np.any(getattr(self, name) < 0):
+                raise PhysicsError(f"{name} must be >= 0, got {getattr(self, name).tolist()}")
+        self.controlled = controlled_mask(controlled, n)
+        self.inv_gain = _inv_gain(input_gain, n)
+
+    def reset(self, zeta0, xi0) -> SMCState:
+        return SMCState()
+
+    def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
+        out = np.empty(self.n)
+        smc_law(
+            self.model.packed, self.Lambda, self.K, self.rho, self.c, self.controlled,
+            self.inv_gain, zeta, xi, ref, out,
+        )  # fmt: skip
+        return out
+
+
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+
+class SMCConfig(Strict):
+    """``[controller] kind = "smc"``: per-DOF Lambda, K, rho, c and ``[controller.model_error]``."""
+
+    kind: Literal["smc"] = "smc"
+    T: PosFloat
+    Lambda: list[NonNeg]
+    K: list[NonNeg]
+    rho: list[NonNeg]
+    c: list[NonNeg]
+    model_error: ModelErrorConfig = ModelErrorConfig()
+    controlled: list[bool] | None = None
+
+    _n = nine("Lambda", "K", "rho", "c", "controlled")
+
+
+def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> SMC:
+    model = model_with_error(plant.params, **cfg.model_error.model_dump())
+    return SMC(
+        cfg.T, model, cfg.Lambda, cfg.K, cfg.rho, cfg.c, controlled=cfg.controlled,
+        input_gain=input_gain,
+    )  # fmt: skip
+
+
+def _register():
+    from ..scenarios.schema import register_controller
+
+    register_controller("smc", SMCConfig, _build)
+
+
+_register()

@@ -1,0 +1,215 @@
+"""Classical discrete time-delay control (TDC), acceleration form.
+
+The baseline the paper's DTDE is measured against (Youcef-Toumi & Ito 1990;
+Hsia & Gao 1990), as written in READING.md:
+
+.. math::
+
+    τ(k) = τ(k-1) + \\bar M \\Big[ J^{-1}(k)\\big(\\ddot ζ_d(k) + K_D \\dot e(k)
+           + K_P e(k) - \\dot J(k) ξ(k)\\big) - \\frac{ξ(k) - ξ(k-1)}{T} \\Big],
+    \\qquad e = ζ_d - ζ
+
+The bracket's first term is the desired body-frame acceleration (ζ̈ = Jξ̇ + J̇ξ,
+Eq. 2); the second is the time-delayed estimate of the actual one, the mean
+of ξ̇ over the previous sample, which is the acceleration τ(k−1) produced.
+With M̄ = M the law cancels the unknown dynamics H exactly up to one sample of
+delay; 0 < M̄ < 2M is the known bound of the estimation-error recursion
+(Eq. 22 is the same condition for DTDE). Gains are continuous-time: K_P in
+1/s², K_D in 1/s, M̄ in kg (kg·m²).
+
+J(ψ) rotates x, y by ψ (Eq. 3), so J⁻¹ = Jᵀ and the vehicle's J̇ξ is the
+rotation-rate term r·[−ẏ, ẋ]; z, ψ and the joints have J = I. Unlike DTDE's
+J⁻¹(k+1), TDC needs J(k) only: no heading prediction.
+
+State (:class:`TDCState`, from ``reset``): ξ(k−1). τ(k−1) is the loop's
+applied command (anti-windup). Uncontrolled DOFs get τ_i = 0.
+
+This module also holds the small kernels the other baselines share
+(:func:`desired_acceleration`, :func:`inertial_to_body`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numba as nb
+import numpy as np
+from pydantic import field_validator
+
+from ..errors import PhysicsError, ShapeError
+from ..scenarios.schema import FiniteFloat, PosFloat, Strict
+from .base import Controller
+from .dtde import _diag
+
+__all__ = ["TDC", "TDCConfig", "TDCState", "desired_acceleration", "tdc_law"]
+
+
+@nb.njit(cache=True)
+def desired_acceleration(kp, kd, controlled, zeta, xi, ref, out):
+    """ξ̇_des = J⁻¹(ζ̈_d + K_D ė + K_P e − J̇ξ), body frame, into ``out`` (n,).
+
+    ``ref`` is (3, n): ζ_d, ζ̇_d, ζ̈_d. ė = ζ̇_d − Jξ. Uncontrolled entries are 0.
+    """
+    n = zeta.shape[0]
+    c = math.cos(zeta[3])
+    s = math.sin(zeta[3])
+    zd0 = c * xi[0] - s * xi[1]
+    zd1 = s * xi[0] + c * xi[1]
+    w = np.empty(n)
+    for i in range(n):
+        if controlled[i]:
+            if i == 0:
+                zdot = zd0
+            elif i == 1:
+                zdot = zd1
+            else:
+                zdot = xi[i]
+            w[i] = ref[2, i] + kd[i] * (ref[1, i] - zdot) + kp[i] * (ref[0, i] - zeta[i])
+        else:
+            w[i] = 0.0
+    # J̇ξ on (x, y) = r·[−ẏ, ẋ] (skipped when x and y are not controlled: maybe unmeasured)
+    if controlled[0] or controlled[1]:
+        r = xi[3]
+        w[0] += r * zd1
+        w[1] -= r * zd0
+    out[0] = c * w[0] + s * w[1]
+    out[1] = -s * w[0] + c * w[1]
+    for i in range(2, n):
+        out[i] = w[i]
+    for i in range(n):
+        if not controlled[i]:
+            out[i] = 0.0
+
+
+@nb.njit(cache=True)
+def inertial_to_body(psi, w, out):
+    """``out = J(ψ)ᵀ w``: an inertial (x, y) pair rotated into the body frame."""
+    c = math.cos(psi)
+    s = math.sin(psi)
+    out[0] = c * w[0] + s * w[1]
+    out[1] = -s * w[0] + c * w[1]
+    for i in range(2, w.shape[0]):
+        out[i] = w[i]
+
+
+@nb.njit(cache=True)
+def tdc_law(mbar, kp, kd, T, controlled, zeta, xi, ref, tau_prev, xi_prev, out):
+    """The TDC law into ``out`` (n,); ``xi_prev`` is ξ(k−1) and is overwritten with ξ(k)."""
+    n = zeta.shape[0]
+    desired_acceleration(kp, kd, controlled, zeta, xi, ref, out)
+    for i in range(n):
+        if controlled[i]:
+            out[i] = tau_prev[i] + mbar[i] * (out[i] - (xi[i] - xi_prev[i]) / T)
+        else:
+            out[i] = 0.0
+        xi_prev[i] = xi[i]
+
+
+def check_T(T) -> float:
+    """A validated sample time, s."""
+    if not (isinstance(T, int | float) and math.isfinite(T) and T > 0):
+        raise PhysicsError(f"T must be a finite sample time > 0 s, got {T!r}")
+    return float(T)
+
+
+def controlled_mask(controlled, n: int) -> np.ndarray:
+    """A read-only (n,) bool mask, default all True."""
+    ctrl = np.ones(n, dtype=bool) if controlled is None else np.array(controlled, dtype=bool)
+    if ctrl.shape != (n,):
+        raise ShapeError(f"controlled must have {n} entries, got shape {ctrl.shape}")
+    ctrl.setflags(write=False)
+    return ctrl
+
+
+def state_vector(name: str, value, n: int) -> np.ndarray:
+    """A float copy of an (n,) state vector, checked."""
+    arr = np.array(value, dtype=float)
+    if arr.shape != (n,):
+        raise ShapeError(f"{name} must have shape ({n},), got {arr.shape}")
+    return arr
+
+
+@dataclass
+class TDCState:
+    """ξ(k−1), body frame (m/s, rad/s); updated by every step."""
+
+    xi_prev: np.ndarray
+
+
+class TDC(Controller):
+    """Classical discrete time-delay control (module docstring).
+
+    Parameters
+    ----------
+    T : float
+        Sample time, s.
+    Mbar : (n,) or diagonal (n, n)
+        M̄, kg (kg·m²): the constant inertia estimate. M̄ ≈ M is the usual
+        choice; 0 < M̄ < 2M bounds the estimation error.
+    K_P : (n,) 1/s².  K_D : (n,) 1/s.
+    controlled : (n,) bool, default all True.
+    n : int, default 9.
+    """
+
+    def __init__(self, T, Mbar, K_P, K_D, *, controlled=None, n: int = 9):
+        self.T = check_T(T)
+        self.n = n
+        self.Mbar = _diag("Mbar", Mbar, n)
+        self.K_P = _diag("K_P", K_P, n)
+        self.K_D = _diag("K_D", K_D, n)
+        self.controlled = controlled_mask(controlled, n)
+
+    def reset(self, zeta0, xi0) -> TDCState:
+        """ξ(−1) = ξ0: the first acceleration estimate is zero."""
+        return TDCState(xi_prev=state_vector("xi0", xi0, self.n))
+
+    def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
+        out = np.empty(self.n)
+        tdc_law(
+            self.Mbar, self.K_P, self.K_D, self.T, self.controlled,
+            zeta, xi, ref, tau_prev, state.xi_prev, out,
+        )  # fmt: skip
+        return out
+
+
+def nine(*names):
+    """A pydantic validator: each named list has exactly 9 entries (one per DOF)."""
+
+    def check(v):
+        if v is not None and len(v) != 9:
+            raise ValueError(f"must have exactly 9 entries (one per DOF), got {len(v)}")
+        return v
+
+    return field_validator(*names)(check)
+
+
+class TDCConfig(Strict):
+    """``[controller] kind = "tdc"``. Gains per DOF in ``plant.dof_names`` order.
+
+    ``Mbar`` in kg / kg·m², ``K_P`` in 1/s², ``K_D`` in 1/s.
+    """
+
+    kind: Literal["tdc"] = "tdc"
+    T: PosFloat
+    Mbar: list[FiniteFloat]
+    K_P: list[FiniteFloat]
+    K_D: list[FiniteFloat]
+    controlled: list[bool] | None = None
+
+    _n = nine("Mbar", "K_P", "K_D", "controlled")
+
+
+def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> TDC:
+    """From the scenario table. Gains are in command units, so ``input_gain`` is not used."""
+    return TDC(cfg.T, cfg.Mbar, cfg.K_P, cfg.K_D, controlled=cfg.controlled)
+
+
+def _register():
+    from ..scenarios.schema import register_controller
+
+    register_controller("tdc", TDCConfig, _build)
+
+
+_register()

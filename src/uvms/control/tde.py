@@ -1,0 +1,142 @@
+"""Continuous-time time-delay estimation (TDE) with a numerically differentiated velocity.
+
+The TDE the paper says DTDE improves on (its refs. [14]–[19]): the
+continuous law
+
+.. math::
+
+    τ(t) = τ(t-L) + \\bar M \\big[ J^{-1}(\\ddot ζ_d + K_D \\dot e + K_P e - \\dot J ξ)
+           - \\hat{\\dot ξ}(t-L) \\big]
+
+with L = T, implemented digitally with the acceleration ξ̇ taken from a
+differentiator, as a practitioner builds it: the backward difference of the
+measured velocity through a first-order low-pass of cutoff f_c,
+
+.. math::
+
+    \\hat a(k) = α \\hat a(k-1) + (1-α)\\,\\frac{ξ(k) - ξ(k-1)}{T},
+    \\qquad α = e^{-2π f_c T},
+
+    τ(k) = τ(k-1) + \\bar M \\big[ ξ̇_{des}(k) - \\hat a(k) \\big].
+
+The raw difference quotient is the exact mean of ξ̇ over the previous sample,
+so â is the exact zero-order-hold discretisation of ``ω_c⁻¹ â̇ + â = ξ̇``
+(ω_c = 2π f_c): the design (gains, f_c) is continuous-time and does not
+change with T. ``f_c = inf`` gives α = 0 and reduces the law to
+:mod:`uvms.control.tdc` exactly. This is the ``"tde"`` law of
+:mod:`uvms.analysis.stability`, here with the 9-DOF kinematics (J⁻¹ = Jᵀ,
+J̇ξ the rotation-rate term, see :mod:`uvms.control.tdc`).
+
+State (:class:`TDEState`): ξ(k−1) and â(k−1). Units: M̄ kg (kg·m²),
+K_P 1/s², K_D 1/s, f_c Hz.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Annotated, Literal
+
+import numba as nb
+import numpy as np
+from pydantic import Field
+
+from ..errors import PhysicsError
+from ..scenarios.schema import FiniteFloat, PosFloat, Strict
+from .base import Controller
+from .dtde import _diag
+from .tdc import check_T, controlled_mask, desired_acceleration, nine, state_vector
+
+__all__ = ["TDE", "TDEConfig", "TDEState", "tde_law"]
+
+
+@nb.njit(cache=True)
+def tde_law(mbar, kp, kd, alpha, T, controlled, zeta, xi, ref, tau_prev, xi_prev, a_hat, out):
+    """The TDE law into ``out``; ``xi_prev`` and ``a_hat`` are advanced to sample k."""
+    n = zeta.shape[0]
+    desired_acceleration(kp, kd, controlled, zeta, xi, ref, out)
+    for i in range(n):
+        a_hat[i] = alpha[i] * a_hat[i] + (1.0 - alpha[i]) * (xi[i] - xi_prev[i]) / T
+        xi_prev[i] = xi[i]
+        if controlled[i]:
+            out[i] = tau_prev[i] + mbar[i] * (out[i] - a_hat[i])
+        else:
+            out[i] = 0.0
+
+
+@dataclass
+class TDEState:
+    """ξ(k−1) (m/s, rad/s) and the filtered acceleration â(k−1) (m/s², rad/s²)."""
+
+    xi_prev: np.ndarray
+    a_hat: np.ndarray
+
+
+class TDE(Controller):
+    """Continuous TDE with a filtered numerical derivative (module docstring).
+
+    Parameters
+    ----------
+    T : float
+        Sample time, s.
+    Mbar : (n,) kg (kg·m²).  K_P : (n,) 1/s².  K_D : (n,) 1/s.
+    accel_cutoff_hz : float or (n,)
+        f_c of the acceleration estimate, Hz (> 0; ``inf``: no filter, = TDC).
+    controlled : (n,) bool, default all True.
+    """
+
+    def __init__(self, T, Mbar, K_P, K_D, accel_cutoff_hz, *, controlled=None, n: int = 9):
+        self.T = check_T(T)
+        self.n = n
+        self.Mbar = _diag("Mbar", Mbar, n)
+        self.K_P = _diag("K_P", K_P, n)
+        self.K_D = _diag("K_D", K_D, n)
+        fc = np.broadcast_to(np.asarray(accel_cutoff_hz, dtype=float), (n,)).copy()
+        if np.any(np.isnan(fc)) or np.any(fc <= 0):
+            raise PhysicsError(
+                f"accel_cutoff_hz must be > 0 Hz (inf: no filtering), got {fc.tolist()}"
+            )
+        self.accel_cutoff_hz = fc
+        self.alpha = np.exp(-2.0 * np.pi * fc * self.T)
+        for a in (self.accel_cutoff_hz, self.alpha):
+            a.setflags(write=False)
+        self.controlled = controlled_mask(controlled, n)
+
+    def reset(self, zeta0, xi0) -> TDEState:
+        """ξ(−1) = ξ0 and â(−1) = 0."""
+        return TDEState(xi_prev=state_vector("xi0", xi0, self.n), a_hat=np.zeros(self.n))
+
+    def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
+        out = np.empty(self.n)
+        tde_law(
+            self.Mbar, self.K_P, self.K_D, self.alpha, self.T, self.controlled,
+            zeta, xi, ref, tau_prev, state.xi_prev, state.a_hat, out,
+        )  # fmt: skip
+        return out
+
+
+class TDEConfig(Strict):
+    """``[controller] kind = "tde"``: as ``tdc`` plus ``accel_cutoff_hz`` (9 numbers, Hz)."""
+
+    kind: Literal["tde"] = "tde"
+    T: PosFloat
+    Mbar: list[FiniteFloat]
+    K_P: list[FiniteFloat]
+    K_D: list[FiniteFloat]
+    accel_cutoff_hz: list[Annotated[float, Field(gt=0)]]
+    controlled: list[bool] | None = None
+
+    _n = nine("Mbar", "K_P", "K_D", "accel_cutoff_hz", "controlled")
+
+
+def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> TDE:
+    """From the scenario table. Gains are in command units, so ``input_gain`` is not used."""
+    return TDE(cfg.T, cfg.Mbar, cfg.K_P, cfg.K_D, cfg.accel_cutoff_hz, controlled=cfg.controlled)
+
+
+def _register():
+    from ..scenarios.schema import register_controller
+
+    register_controller("tde", TDEConfig, _build)
+
+
+_register()
