@@ -36,6 +36,7 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError, ShapeError, StabilityConditionError
+from ..model.kernels import zeta_dot
 from .base import Controller
 
 _PREDICTIONS = {"euler": 0, "reference": 1, "current": 2}
@@ -48,11 +49,8 @@ def dtde_law(mbar_p, kp, kd, T, controlled, pred, zeta, xi, ref, tau_prev, out):
     ``ref`` is (3, n): ζ_d, ζ̇_d, ζ̈_d. ``pred`` selects the ψ(k+1) predictor.
     """
     n = zeta.shape[0]
-    c = math.cos(zeta[3])
-    s = math.sin(zeta[3])
-    # ζ̇(k) = J(k) ξ(k)
-    zd0 = c * xi[0] - s * xi[1]
-    zd1 = s * xi[0] + c * xi[1]
+    zdot = np.empty(n)
+    zeta_dot(zeta, xi, zdot)  # ζ̇(k) = J(k) ξ(k)
     if pred == 0:
         psi1 = zeta[3] + T * xi[3]
     elif pred == 1:
@@ -64,14 +62,8 @@ def dtde_law(mbar_p, kp, kd, T, controlled, pred, zeta, xi, ref, tau_prev, out):
     w = np.empty(n)  # ζ̇_d + K_D ė + K_P e, inertial
     for i in range(n):
         if controlled[i]:
-            if i == 0:
-                zdot = zd0
-            elif i == 1:
-                zdot = zd1
-            else:
-                zdot = xi[i]
             e = ref[0, i] - zeta[i]
-            edot = ref[1, i] - zdot
+            edot = ref[1, i] - zdot[i]
             w[i] = ref[1, i] + kd[i] * edot + kp[i] * e
         else:
             w[i] = 0.0

@@ -30,6 +30,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import PhysicsError
+from ..model.kernels import zeta_dot
 from ..model.plant import UVMS
 from ..scenarios.schema import PosFloat, Strict
 from .base import Controller
@@ -51,19 +52,13 @@ def smc_law(P, lam, k, rho, c_bl, controlled, inv_gain, zeta, xi, ref, out):
     model_inverse_dynamics(P, zeta, xi, acc, controlled, inv_gain, out)
     c = math.cos(zeta[3])
     s_ = math.sin(zeta[3])
-    zd0 = c * xi[0] - s_ * xi[1]
-    zd1 = s_ * xi[0] + c * xi[1]
+    zdot = np.empty(n)
+    zeta_dot(zeta, xi, zdot)  # ζ̇ = J ξ
     w = np.zeros(n)
     for i in range(n):
         if not controlled[i]:
             continue
-        if i == 0:
-            zdot = zd0
-        elif i == 1:
-            zdot = zd1
-        else:
-            zdot = xi[i]
-        s = (ref[1, i] - zdot) + lam[i] * (ref[0, i] - zeta[i])
+        s = (ref[1, i] - zdot[i]) + lam[i] * (ref[0, i] - zeta[i])
         w[i] = k[i] * s + rho[i] * (2.0 / math.pi) * math.atan(c_bl[i] * s)
     out[0] += (c * w[0] + s_ * w[1]) * inv_gain[0]
     out[1] += (-s_ * w[0] + c * w[1]) * inv_gain[1]

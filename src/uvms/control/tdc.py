@@ -39,6 +39,7 @@ import numpy as np
 from pydantic import field_validator
 
 from ..errors import PhysicsError, ShapeError
+from ..model.kernels import zeta_dot
 from ..scenarios.schema import FiniteFloat, PosFloat, Strict
 from .base import Controller
 from .dtde import _diag
@@ -53,31 +54,20 @@ def desired_acceleration(kp, kd, controlled, zeta, xi, ref, out):
     ``ref`` is (3, n): ζ_d, ζ̇_d, ζ̈_d. ė = ζ̇_d − Jξ. Uncontrolled entries are 0.
     """
     n = zeta.shape[0]
-    c = math.cos(zeta[3])
-    s = math.sin(zeta[3])
-    zd0 = c * xi[0] - s * xi[1]
-    zd1 = s * xi[0] + c * xi[1]
+    zdot = np.empty(n)
+    zeta_dot(zeta, xi, zdot)  # ζ̇ = J ξ
     w = np.empty(n)
     for i in range(n):
         if controlled[i]:
-            if i == 0:
-                zdot = zd0
-            elif i == 1:
-                zdot = zd1
-            else:
-                zdot = xi[i]
-            w[i] = ref[2, i] + kd[i] * (ref[1, i] - zdot) + kp[i] * (ref[0, i] - zeta[i])
+            w[i] = ref[2, i] + kd[i] * (ref[1, i] - zdot[i]) + kp[i] * (ref[0, i] - zeta[i])
         else:
             w[i] = 0.0
     # J̇ξ on (x, y) = r·[−ẏ, ẋ] (skipped when x and y are not controlled: maybe unmeasured)
     if controlled[0] or controlled[1]:
         r = xi[3]
-        w[0] += r * zd1
-        w[1] -= r * zd0
-    out[0] = c * w[0] + s * w[1]
-    out[1] = -s * w[0] + c * w[1]
-    for i in range(2, n):
-        out[i] = w[i]
+        w[0] += r * zdot[1]
+        w[1] -= r * zdot[0]
+    inertial_to_body(zeta[3], w, out)
     for i in range(n):
         if not controlled[i]:
             out[i] = 0.0
