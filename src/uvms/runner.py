@@ -225,13 +225,19 @@ def _figures(setup, result, out: Path, steady: float) -> None:
     else:
         fg.effort_figure(result, out / "effort.png", title + "control effort", dofs)
     stride = max(1, result.steps // 4000)  # figures need fewer points than metrics
-    t_ee, e_ee = end_effector_error(setup.plant, result, stride=stride)
-    fg.ee_error_figure(t_ee, e_ee, out / "ee_error.png", title + "end-effector error", steady)
+    # with unmeasured DOFs (the pool's x, y) show the error as Table 3 counts it
+    unmeasured = None if dofs is None else ~np.asarray(ctrl, bool)
+    note = "" if unmeasured is None else " (x, y at reference, as in Table 3)"
+    t_ee, e_ee = end_effector_error(setup.plant, result, stride=stride, unmeasured=unmeasured)
+    fg.ee_error_figure(
+        t_ee, e_ee, out / "ee_error.png", title + "end-effector error" + note, steady
+    )
     if setup.scenario.analysis.paper_tables:
         sl = slice(None, None, stride)
-        p = setup.plant.end_effector_positions(result.zeta[sl])
         pd = setup.plant.end_effector_positions(result.zeta_d[sl])
-        fg.ee_error_3d_figure(t_ee, p, pd, out / "ee_error_3d.png", title + "end effector in 3-D")
+        fg.ee_error_3d_figure(
+            t_ee, pd - e_ee, pd, out / "ee_error_3d.png", title + "end effector in 3-D" + note
+        )
 
 
 def _dump_overrides(text: str, overrides: list[str]) -> str:

@@ -185,7 +185,7 @@ def ee_error_3d_figure(t, p, pd, path: Path, title: str):
     sc = ax.scatter(e[:, 0], e[:, 1], e[:, 2], c=t, s=2, cmap="viridis")
     ax.set_xlabel("e_x [mm]")
     ax.set_ylabel("e_y [mm]")
-    ax.set_zlabel("e_z [mm]")
+    ax.set_zlabel("e_z [mm]", labelpad=8)
     fig.colorbar(sc, ax=ax, shrink=0.7, label="time [s]")
     fig.tight_layout()
     atomic_savefig(fig, path, dpi=110)
