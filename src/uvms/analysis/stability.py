@@ -1034,6 +1034,17 @@ def _rho_cmap(n: int):
     return ListedColormap(np.vstack([blues, reds[:-1]])).with_extremes(over=reds[-1])
 
 
+def draw_eq14_boundary(ax, K_Ps, K_Ds, T: float) -> None:
+    """Draw where Eq. (14)'s larger root has |z| = 1 on a (K_P, K_D) map, if it crosses."""
+    KP, KD = np.meshgrid(K_Ps, K_Ds)
+    r14 = np.abs(eq14_roots(KP, KD, T)[..., 0])
+    if r14.min() < 1.0 < r14.max():
+        ax.contour(KP, KD, r14, levels=[1.0], colors="tab:orange", linestyles="--", linewidths=1.8)
+        ax.plot(
+            [], [], color="tab:orange", ls="--", label="Eq. (14): roots on |z| = 1 (inside below)"
+        )
+
+
 def plot_stability_maps(
     law: str,
     m: float,
@@ -1133,19 +1144,7 @@ def plot_stability_maps(
     ax = fig.add_subplot()
     _draw_rho(fig, ax, K_Ps, K_Ds, rho.T)
     if p.law == "dtde":
-        KP, KD = np.meshgrid(K_Ps, K_Ds)
-        r14 = np.abs(eq14_roots(KP, KD, p.T)[..., 0])
-        if r14.min() < 1.0 < r14.max():
-            ax.contour(
-                KP, KD, r14, levels=[1.0], colors="tab:orange", linestyles="--", linewidths=1.8
-            )
-            ax.plot(
-                [],
-                [],
-                color="tab:orange",
-                ls="--",
-                label="Eq. (14): roots on |z| = 1 (inside below)",
-            )
+        draw_eq14_boundary(ax, K_Ps, K_Ds, p.T)
     ax.plot(
         [p.K_P],
         [p.K_D],

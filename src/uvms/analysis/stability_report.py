@@ -1137,19 +1137,7 @@ def plot_maps(
         ax = fig.add_subplot()
         sa._draw_rho(fig, ax, K_Ps, K_Ds, rho.T)
         if law == "dtde":
-            KP, KD = np.meshgrid(K_Ps, K_Ds)
-            r14 = np.abs(sa.eq14_roots(KP, KD, T0)[..., 0])
-            if r14.min() < 1.0 < r14.max():
-                ax.contour(
-                    KP, KD, r14, levels=[1.0], colors="tab:orange", linestyles="--", linewidths=1.8
-                )
-                ax.plot(
-                    [],
-                    [],
-                    color="tab:orange",
-                    ls="--",
-                    label="Eq. (14): roots on |z| = 1 (inside below)",
-                )
+            sa.draw_eq14_boundary(ax, K_Ps, K_Ds, T0)
             kd_line = K_Ds[(K_Ds > -1.0)]
             ax.plot(
                 d * (1.0 + kd_line) / m,
