@@ -175,7 +175,15 @@ class PoolSensors:
         self.measured = measured
         self.sigma = sigma
         self.resolution = res
-        self.error_std = np.where(measured, np.sqrt(sigma**2 + res**2 / 12.0), np.nan)
+        with np.errstate(over="ignore", invalid="ignore"):
+            err = np.sqrt(sigma**2 + res**2 / 12.0)
+        if not np.all(np.isfinite(err[measured])):
+            raise PhysicsError(
+                f"sensor accuracies/resolutions are too large to compute with (noise σ "
+                f"{sigma[measured].tolist()}, resolution {res[measured].tolist()}); use values "
+                "in metres and radians of a real sensor"
+            )
+        self.error_std = np.where(measured, err, np.nan)
 
         hold = np.ones(9, dtype=np.int64)
         for i, rate, name in (
