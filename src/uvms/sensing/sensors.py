@@ -158,7 +158,13 @@ class PoolSensors:
         self.coverage = k
 
         def noise_sigma(a, delta, name):
-            target = (a / k) ** 2 - delta**2 / 12.0
+            try:
+                target = (a / k) ** 2 - delta**2 / 12.0
+            except OverflowError:
+                raise PhysicsError(
+                    f"{name}: accuracy {a!r} / resolution {delta!r} are too large to compute "
+                    "with; use the values of a real sensor (m, rad)"
+                ) from None
             if target < 0.0:
                 raise ConfigError(
                     f"{name}: the resolution {delta!r} alone gives an RMS error above the "
