@@ -116,7 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="uvms",
         description="Simulate and control an underwater vehicle-manipulator system (UVMS) with "
-        "the discrete time-delay estimation (DTDE) controller of Han et al., IEEE Access 2017.",
+        'the discrete time-delay estimation (DTDE) controller of "Trajectory Tracking Control of '
+        'Underwater Vehicle-Manipulator System Using Discrete Time Delay Estimation", IEEE Access '
+        "5 (2017).",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
