@@ -100,7 +100,7 @@ def test_energy_never_increases_with_damping(plant):
 
 
 def _fossen_ca(ma6, nu6):
-    """Fossen (2011) Eq. (6.43): C_A(ν) for diagonal M_A, written out."""
+    """Fossen (2011): the added-mass Coriolis matrix C_A(ν) for a diagonal M_A, written out."""
     a11 = np.diag(ma6[:3])
     a22 = np.diag(ma6[3:])
     n1, n2 = nu6[:3], nu6[3:]

@@ -24,8 +24,8 @@ lengths and masses. Everything hydrodynamic is our documented choice:
 * **Arm links** are slender cylinders. Diameters are our choice (Fig. 1 shows
   tubes), picked so that each link is close to neutrally buoyant in fresh
   water, as the paper says the whole UVMS is. Strip theory per unit length
-  (Newman, *Marine Hydrodynamics*, 1977, §4.13; Fossen, *Handbook of Marine
-  Craft Hydrodynamics and Motion Control*, 2011, §6.3): transverse added mass
+  (Newman, *Marine Hydrodynamics*, 1977; Fossen, *Handbook of Marine
+  Craft Hydrodynamics and Motion Control*, 2011): transverse added mass
   ρπr² (C_a = 1), no axial added mass; transverse quadratic drag
   ½ρC_d·2r·|v⊥|v⊥ with C_d = 1.2 (circular cylinder, subcritical Re ≈ 10⁴),
   axial drag neglected.
