@@ -167,10 +167,9 @@ class PoolActuation(Actuation):
             state.failed_now = True
 
     def apply(self, state, tau_cmd, t):
+        self._update_failure(state, t)
         if self.compiled and hasattr(state.allocator, "B_pinv"):
-            self._update_failure(state, t)
-            if hasattr(state.allocator, "B_pinv"):
-                return self._apply_compiled(state, tau_cmd)
+            return self._apply_compiled(state, tau_cmd)
         return self.apply_reference(state, tau_cmd, t)
 
     def _apply_compiled(self, state, tau_cmd):

@@ -33,7 +33,7 @@ import numpy as np
 from pydantic import Field
 
 from ..errors import PhysicsError
-from ..scenarios.schema import PosFloat, Strict
+from ..scenarios.schema import NonNegFloat, PosFloat, Strict
 from .base import Controller
 from .dtde import _diag
 from .tdc import check_T, controlled_mask, nine
@@ -158,17 +158,14 @@ class PID(Controller):
         return out
 
 
-NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-
-
 class PIDConfig(Strict):
     """``[controller] kind = "pid"``. Gains per DOF (SI), see :class:`PID`."""
 
     kind: Literal["pid"] = "pid"
     T: PosFloat
-    K_p: list[NonNeg]
-    K_i: list[NonNeg]
-    K_d: list[NonNeg]
+    K_p: list[NonNegFloat]
+    K_i: list[NonNegFloat]
+    K_d: list[NonNegFloat]
     tracking_time: list[Annotated[float, Field(gt=0)]] | None = None
     integral_limit: list[Annotated[float, Field(gt=0)]] | None = None
     controlled: list[bool] | None = None

@@ -23,16 +23,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Literal
+from typing import Literal
 
 import numba as nb
 import numpy as np
-from pydantic import Field
 
 from ..errors import PhysicsError
 from ..model.kernels import zeta_dot
 from ..model.plant import UVMS
-from ..scenarios.schema import PosFloat, Strict
+from ..scenarios.schema import NonNegFloat, PosFloat, Strict
 from .base import Controller
 from .ctc import ModelErrorConfig, _inv_gain, model_inverse_dynamics, model_with_error
 from .dtde import _diag
@@ -116,18 +115,15 @@ class SMC(Controller):
         return out
 
 
-NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-
-
 class SMCConfig(Strict):
     """``[controller] kind = "smc"``: per-DOF Lambda, K, rho, c and ``[controller.model_error]``."""
 
     kind: Literal["smc"] = "smc"
     T: PosFloat
-    Lambda: list[NonNeg]
-    K: list[NonNeg]
-    rho: list[NonNeg]
-    c: list[NonNeg]
+    Lambda: list[NonNegFloat]
+    K: list[NonNegFloat]
+    rho: list[NonNegFloat]
+    c: list[NonNegFloat]
     model_error: ModelErrorConfig = ModelErrorConfig()
     controlled: list[bool] | None = None
 

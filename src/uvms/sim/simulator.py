@@ -126,12 +126,12 @@ def simulate(
     sensing = sensing or PerfectSensing()
     rng = np.random.default_rng(seed)
 
-    periods = None if period_jitter is None else np.asarray(period_jitter(rng, n_steps), float)
-    t_grid = (
-        np.arange(n_steps) * T
-        if periods is None
-        else np.concatenate([[0], np.cumsum(periods)[:-1]])
-    )
+    if period_jitter is None:
+        periods = np.full(n_steps, T)
+        t_grid = np.arange(n_steps) * T
+    else:
+        periods = np.asarray(period_jitter(rng, n_steps), float)
+        t_grid = np.concatenate([[0], np.cumsum(periods)[:-1]])
     ref = np.ascontiguousarray(reference.sample(t_grid))
     if ref.shape != (n_steps, 3, n):
         raise ConfigError(f"reference.sample gave shape {ref.shape}, expected {(n_steps, 3, n)}")
@@ -142,15 +142,9 @@ def simulate(
         raise ConfigError(f"initial state must be ({n},), got {zeta.shape} and {xi.shape}")
 
     # external force sampled every h/2 within each control period
-    h_sub = T / substeps
-    frac = np.arange(2 * substeps + 1) * (0.5 * h_sub)
-    if periods is None:
-        dist_t = (t_grid[:, None] + frac[None, :]).ravel()
-        dist = np.ascontiguousarray(disturbance(dist_t).reshape(n_steps, 2 * substeps + 1, n))
-    else:
-        scale = periods / T
-        dist_t = (t_grid[:, None] + frac[None, :] * scale[:, None]).ravel()
-        dist = np.ascontiguousarray(disturbance(dist_t).reshape(n_steps, 2 * substeps + 1, n))
+    frac = np.arange(2 * substeps + 1) * (0.5 * T / substeps)
+    dist_t = (t_grid[:, None] + frac[None, :] * (periods / T)[:, None]).ravel()
+    dist = np.ascontiguousarray(disturbance(dist_t).reshape(n_steps, 2 * substeps + 1, n))
 
     log_zeta = np.empty((n_steps, n))
     log_xi = np.empty((n_steps, n))
@@ -192,7 +186,7 @@ def simulate(
             log_app[k] = tau_app
             for arr, val in zip(ch_arrays, ch, strict=False):
                 arr[k] = val
-            h = h_sub if periods is None else periods[k] / substeps
+            h = periods[k] / substeps
             if engine == "compiled":
                 status = advance(method, zeta, xi, tau_app, dist[k], h, substeps, packed, limit)
             else:
@@ -200,7 +194,7 @@ def simulate(
                 if status == 0 and max(np.abs(zeta).max(), np.abs(xi).max()) > limit:
                     status = 2
             if status == 1:
-                tk = t_grid[k] + (periods[k] if periods is not None else T)
+                tk = t_grid[k] + periods[k]
                 success = False
                 message = (
                     f"non-finite state at t = {tk:.6g} s in DOF {_first_bad(names, zeta, xi)}"
@@ -209,7 +203,7 @@ def simulate(
                 k_done = k + 1
                 break
             if status == 2:
-                tk = t_grid[k] + (periods[k] if periods is not None else T)
+                tk = t_grid[k] + periods[k]
                 worst = int(np.argmax(np.maximum(np.abs(zeta), np.abs(xi))))
                 success = False
                 message = (
