@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from uvms.analysis.compare import resolve_controllers
 from uvms.scenarios.loader import build, load_scenario, run_setup
+from uvms.studies.controllers import resolve_controllers
 
 
 def latency(controller, n: int = 100_000) -> tuple[float, float]:

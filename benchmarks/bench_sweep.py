@@ -57,7 +57,7 @@ def measure(body: str, workers: int, tmp: Path, tag: str) -> dict:
 
     from distributed import Client, LocalCluster
 
-    from uvms.sweep.engine import run_sweep
+    from uvms.studies.sweep.engine import run_sweep
 
     spec = tmp / f"{tag}.toml"
     spec.write_text(textwrap.dedent(body))

@@ -14,7 +14,7 @@ from pathlib import Path
 
 
 def main() -> None:
-    from uvms.runner import run_scenario
+    from uvms.runs.run import run_scenario
     from uvms.viz.animate import animate, posture_figure
     from uvms.viz.report import write_report
     from uvms.viz.rundata import load_run

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from uvms.runner import run_scenario
+from uvms.runs.run import run_scenario
 
 #: Short versions of the two studies: paper-sim (direct actuation) and the pool
 #: experiment (thrusters and drives logged), long enough for the vehicle and arm to move.

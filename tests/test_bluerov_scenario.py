@@ -78,7 +78,7 @@ def test_the_controller_sees_the_sensors_not_the_truth(short_run):
 
 def test_uvms_run_writes_metrics_figures_and_parquet(tmp_path):
     pytest.importorskip("pyarrow")
-    from uvms.runner import run_scenario
+    from uvms.runs.run import run_scenario
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -137,7 +137,7 @@ T = 0.01
 
 
 def _gains(kind):
-    from uvms.analysis.compare import _own_gain_file
+    from uvms.studies.controllers import _own_gain_file
 
     path = _own_gain_file(f"bluerov2-alpha5-{kind}")
     assert path is not None, "gain file not shipped"
@@ -218,7 +218,7 @@ def test_pid_gains_follow_the_documented_rule_and_are_stable(mass_matrices):
 
 
 def test_compare_resolves_this_robots_gain_sets():
-    from uvms.analysis.compare import resolve_controllers
+    from uvms.studies.controllers import resolve_controllers
 
     sc = load_scenario("bluerov2-alpha5")
     rows = resolve_controllers(["dtde", "tdc", "pid", "bluerov2-alpha5-tdc"], sc)
@@ -231,7 +231,7 @@ def test_compare_resolves_this_robots_gain_sets():
 
 
 def test_compare_runs_on_the_10_dof_plant(tmp_path):
-    from uvms.analysis.compare import format_table, run_comparison, write_comparison
+    from uvms.studies.compare import format_table, run_comparison, write_comparison
 
     comp = run_comparison("bluerov2-alpha5", ["dtde", "tdc", "pid"], workers=1,
                           overrides=["simulation.duration=2.0", "analysis.steady_from=1.0",

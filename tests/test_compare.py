@@ -6,17 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from uvms.analysis.compare import (
-    controller_metrics,
-    generalized_limits,
-    resolve_controllers,
-    run_comparison,
-)
+from uvms.analysis.effort import controller_metrics, generalized_limits
 from uvms.analysis.noise import ScaledPoolSensing
 from uvms.cli import main
 from uvms.errors import ConfigError
 from uvms.scenarios.loader import load_scenario
 from uvms.sim.result import SimResult
+from uvms.studies.compare import run_comparison
+from uvms.studies.controllers import resolve_controllers
 
 SHORT = [
     "simulation.duration=5.0",

@@ -186,7 +186,7 @@ def _scenario_file(rov_file, tmp_path):
 
 
 def test_compare_runs_on_a_model_plant_and_names_gain_mismatches(rov_file, tmp_path):
-    from uvms.analysis.compare import run_comparison
+    from uvms.studies.compare import run_comparison
 
     f = _scenario_file(rov_file, tmp_path)
     comp = run_comparison(str(f), ["dtde"])

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from uvms.actuation.motors import paper_joint_drives
-from uvms.analysis.compare import resolve_controllers, run_comparison
-from uvms.runner import run_scenario
+from uvms.runs.run import run_scenario
 from uvms.scenarios.loader import builtin_names, load_scenario
 from uvms.sim.disturbances import Disturbance, SineDisturbance, external_force
 from uvms.sim.simulator import simulate
+from uvms.studies.compare import run_comparison
+from uvms.studies.controllers import resolve_controllers
 
 
 def _short(name: str) -> list[str]:
@@ -34,7 +35,7 @@ def test_compare_dtde_row_is_the_scenario_run(name, tmp_path):
     assert entry.config == sc.controller  # gains, T and mask untouched (no second V conversion)
     (a,), b = comp.traces[token], run.result  # one seed: its (decimated) trace
     assert comp.rows[0]["success"] == b.success
-    stride = max(1, b.steps // 1500)  # the trace's decimation (uvms.sweep.execute)
+    stride = max(1, b.steps // 1500)  # the trace's decimation (uvms.studies.sweep.execute)
     np.testing.assert_array_equal(a["t"], b.t[::stride])
     np.testing.assert_allclose(a["error"], b.error[::stride], rtol=0, atol=1e-12)
     np.testing.assert_allclose(a["tau"], b.tau_applied[::stride], rtol=0, atol=1e-12)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from uvms.cli import main
-from uvms.runner import run_scenario
+from uvms.runs.run import run_scenario
 from uvms.scenarios.loader import builtin_text
 
 SHORT = ["simulation.duration=1.0", "analysis.steady_from=0.2", "trajectory.truncate=true"]

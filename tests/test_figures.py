@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
 
-from uvms.analysis.compare import format_table, random_sources, run_comparison
 from uvms.plotting import figures as fg
 from uvms.scenarios.loader import load_scenario
 from uvms.sim.result import SimResult
+from uvms.studies.compare import format_table, random_sources, run_comparison
 
 NAMES = ("x", "y", "z", "psi", "q1", "q2", "q3", "q4", "q5")
 
@@ -133,14 +133,14 @@ def test_seeds_without_randomness_warn():
 
 def test_pool_run_labels_which_e_p_is_table3():
     from uvms.analysis.paper_tables import format_tables, tables
-    from uvms.cli import _fmt_table
+    from uvms.cli.console import tracking_table
 
     m = {"dof_names": list(NAMES), "units": ["m"] * 3 + ["rad"] * 6, "rms": [0.0] * 9,
          "max": [0.0] * 9, "ee_rms_m": 0.015, "ee_max_m": 0.03, "steady_from_s": 1.0,
          "steps": 10, "window": "t = 1–20 s", "table3": {}}  # fmt: skip
-    assert "Table 3's e_p is below" in _fmt_table(m)
+    assert "Table 3's e_p is below" in tracking_table(m)
     del m["table3"]
-    assert "Table 3" not in _fmt_table(m)
+    assert "Table 3" not in tracking_table(m)
 
     class TM:
         rms = max = np.zeros(9)

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 
 from uvms.actuation.motors import paper_joint_drives
-from uvms.analysis.compare import resolve_controllers
 from uvms.cli import main
 from uvms.errors import UnknownScenarioError
 from uvms.scenarios.loader import builtin_names, load_scenario
-from uvms.tuning import SPACES, gain_names, gain_path, gain_table, load_gain_set
+from uvms.studies.controllers import resolve_controllers
+from uvms.studies.gainsets import gain_names, gain_path, gain_table, load_gain_set
+from uvms.studies.tuning import SPACES
 
 KINDS = tuple(SPACES)
 K_V = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])

@@ -54,9 +54,8 @@ def test_version_flag(capsys):
 def test_every_subcommand_help_has_a_description(capsys):
     import pytest
 
-    from uvms.cli import _load_extra_commands, build_parser
+    from uvms.cli.main import build_parser
 
-    _load_extra_commands()
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
     assert {"list", "show", "run", "compare", "export", "stability"} <= set(sub.choices)
@@ -85,7 +84,7 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
     """A warm-up over 2 s (numba compiling) is announced; a quick one is not."""
     import time
 
-    import uvms.runner as runner
+    import uvms.runs.run as runner
 
     real = runner.run_setup
     from uvms.scenarios.loader import build, load_scenario
@@ -114,7 +113,7 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
 def test_list_shows_scenarios_and_gains_separately(capsys):
     from uvms.cli import main
     from uvms.scenarios.loader import load_scenario
-    from uvms.tuning import gain_names
+    from uvms.studies.gainsets import gain_names
 
     assert main(["list"]) == 0
     cap = capsys.readouterr()

@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uvms.cli import main
-from uvms.rundir import LOCK
+from uvms.runs.rundir import LOCK
 
 KEYS = ["simulation.duration=0.5", "trajectory.truncate=true", "analysis.steady_from=0.1"]
 SHORT = ["--set", KEYS[0], "--set", KEYS[1], "--set", KEYS[2], "--quiet", "--no-figures"]
@@ -71,7 +71,7 @@ def test_a_second_run_into_a_locked_directory_is_refused(tmp_path, capsys):
     out = tmp_path / "run"
     holder = subprocess.Popen(
         [sys.executable, "-c",
-         "import sys, time; from uvms.rundir import RunDir; r = RunDir(sys.argv[1]).open(); "
+         "import sys, time; from uvms.runs.rundir import RunDir; r = RunDir(sys.argv[1]).open(); "
          "print('locked', flush=True); time.sleep(60)", str(out)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -91,14 +91,14 @@ def test_a_second_run_into_a_locked_directory_is_refused(tmp_path, capsys):
 
 
 def test_any_exception_after_the_directory_exists_leaves_failed(tmp_path, monkeypatch):
-    import uvms.runner
+    import uvms.runs.run
 
     def boom(*a, **k):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(uvms.runner, "fault_report", boom)
+    monkeypatch.setattr(uvms.runs.run, "fault_report", boom)
     with pytest.raises(RuntimeError):
-        uvms.runner.run_scenario("paper-sim", tmp_path, KEYS)
+        uvms.runs.run.run_scenario("paper-sim", tmp_path, KEYS)
     m = _manifest(tmp_path)
     assert m["status"] == "failed" and m["message"] == "RuntimeError: disk on fire"
     assert "trajectory.npz" in [f["name"] for f in m["files"]]
@@ -116,7 +116,7 @@ def test_memory_error_mid_run_is_exit_2_and_manifest_failed(tmp_path, monkeypatc
             raise MemoryError
         return real(setup, **kw)
 
-    monkeypatch.setattr("uvms.runner.run_setup", run_setup)
+    monkeypatch.setattr("uvms.runs.run.run_setup", run_setup)
     assert main(["run", "paper-sim", "--out", str(tmp_path), *SHORT]) == 2
     assert "out of memory" in _err(capsys)
     m = _manifest(tmp_path)
@@ -135,9 +135,11 @@ def test_huge_runs_are_refused_before_any_directory(tmp_path, capsys, key):
 def test_memory_estimate_refuses_naming_size_free_memory_and_output_every(
     tmp_path, capsys, monkeypatch
 ):
+    from uvms.runs import run
     from uvms.sim import simulator
 
-    monkeypatch.setattr(simulator, "available_memory", lambda: 1 << 30)  # a 1 GiB machine
+    for where in (simulator, run):  # a 1 GiB machine
+        monkeypatch.setattr(where, "available_memory", lambda: 1 << 30)
     out = tmp_path / "run"
     args = [
         "run",
@@ -201,15 +203,15 @@ def test_binary_and_non_utf8_scenario_files_are_exit_2(tmp_path, capsys):
 
 def test_second_ctrl_c_while_saving_keeps_the_partial_trajectory(tmp_path, monkeypatch, capsys):
     """First Ctrl-C in the loop; second while saving (inside and after the trajectory write)."""
-    import uvms.trajectory as traj
+    import uvms.runs.run as run_mod
 
-    real = traj.trajectory_arrays
+    real = run_mod.trajectory_arrays
 
     def arrays_then_ctrl_c(setup, result):
         os.kill(os.getpid(), signal.SIGINT)  # arrives while the trajectory is being saved
         return real(setup, result)
 
-    monkeypatch.setattr(traj, "trajectory_arrays", arrays_then_ctrl_c)
+    monkeypatch.setattr(run_mod, "trajectory_arrays", arrays_then_ctrl_c)
     calls = []
 
     def progress(k, n):
@@ -218,7 +220,7 @@ def test_second_ctrl_c_while_saving_keeps_the_partial_trajectory(tmp_path, monke
             raise KeyboardInterrupt
 
     def run():
-        from uvms.runner import run_scenario
+        from uvms.runs.run import run_scenario
 
         return run_scenario("paper-sim", tmp_path, KEYS, progress=progress,
                             notify=lambda s: print(s, file=sys.stderr))  # fmt: skip
@@ -285,7 +287,7 @@ def test_read_only_file_system_is_exit_2(tmp_path, capsys, monkeypatch):
 
 
 def test_default_directories_of_runs_in_the_same_second_differ(tmp_path, monkeypatch):
-    from uvms.rundir import default_dir
+    from uvms.runs.rundir import default_dir
 
     monkeypatch.chdir(tmp_path)
     first = default_dir("paper-sim")
@@ -325,7 +327,7 @@ def test_ctrl_c_before_the_first_step_completes(tmp_path, capsys):
     def progress(k, n):
         raise KeyboardInterrupt
 
-    from uvms.runner import run_scenario
+    from uvms.runs.run import run_scenario
 
     out = run_scenario("pool-experiment", tmp_path, KEYS, progress=progress, figures=False)
     assert out.result.steps == 0 and out.metrics["steps"] == 0
@@ -345,7 +347,7 @@ def test_an_interrupt_at_any_step_leaves_a_consistent_directory(scenario, every,
 
     import pyarrow.parquet as pq
 
-    from uvms.runner import run_scenario
+    from uvms.runs.run import run_scenario
 
     def progress(k, n):
         if k >= stop * n / 100:  # a Ctrl-C while the loop runs, or just after it

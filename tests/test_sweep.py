@@ -14,8 +14,8 @@ import pytest
 
 from uvms.cli import main
 from uvms.scenarios.loader import set_key, validate
-from uvms.sweep.engine import run_sweep
-from uvms.sweep.spec import SpecError, expand, load_spec, parse_spec
+from uvms.studies.sweep.engine import run_sweep
+from uvms.studies.sweep.spec import SpecError, expand, load_spec, parse_spec
 
 SHORT = """
 [set]

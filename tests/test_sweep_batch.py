@@ -6,8 +6,8 @@ import textwrap
 import numpy as np
 import pyarrow.parquet as pq
 
-from uvms.sweep.engine import group_runs, run_sweep
-from uvms.sweep.spec import expand, load_spec
+from uvms.studies.sweep.engine import group_runs, run_sweep
+from uvms.studies.sweep.spec import expand, load_spec
 
 #: timing columns: the only ones allowed to differ
 TIMES = {"wall_s", "cpu_s", "worker", "sim_wall_s", "steps_per_s"}
@@ -48,7 +48,7 @@ def _same(a, b):
 
 def test_batched_rows_equal_one_task_per_run(tmp_path, monkeypatch):
     import uvms.sim.batch as batch
-    import uvms.sweep.execute as execute
+    import uvms.studies.sweep.execute as execute
 
     monkeypatch.setattr(execute, "_WARM", set())  # so the first call is the warm-up
     sizes = []
@@ -58,7 +58,7 @@ def test_batched_rows_equal_one_task_per_run(tmp_path, monkeypatch):
         sizes.append(len(runs))
         return real(plant, runs, **kw)
 
-    monkeypatch.setattr(batch, "simulate_batch", counting)
+    monkeypatch.setattr(execute, "simulate_batch", counting)
     spec = _spec(tmp_path, GRID)
     plan = expand(*load_spec(spec))
     groups = group_runs(plan.base, plan.runs, 1)
@@ -102,11 +102,10 @@ def test_batch_on_dask_and_non_batchable_runs(tmp_path):
 
 
 def test_runs_beyond_the_batch_memory_run_alone(tmp_path, monkeypatch):
-    import uvms.sim.batch as batch
-    import uvms.sweep.execute as execute
+    import uvms.studies.sweep.execute as execute
 
     calls = []
-    monkeypatch.setattr(batch, "simulate_batch", lambda *a, **k: calls.append(1))
+    monkeypatch.setattr(execute, "simulate_batch", lambda *a, **k: calls.append(1))
     monkeypatch.setattr(execute, "BATCH_MEMORY", 1)  # no two runs fit: each runs alone
     spec = _spec(tmp_path, GRID)
     out = run_sweep(spec, tmp_path / "o", in_process=True, quiet=True, figures=False)

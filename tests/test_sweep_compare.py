@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from uvms.analysis.compare import run_comparison, write_comparison
 from uvms.scenarios.loader import build, load_scenario, run_setup
 from uvms.sensing.scaled import ScaledPoolSensing
+from uvms.studies.compare import run_comparison, write_comparison
 
 SHORT = ["simulation.duration=0.6", "analysis.steady_from=0.2", "trajectory.truncate=true"]
 

@@ -1,4 +1,4 @@
-"""uvms.tuning: the cost, the pool search, the gain files, the held-out runs, the report."""
+"""uvms.studies.tuning: the cost, the pool search, the gain files, the held-out runs, the report."""
 
 import json
 import math
@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from uvms.analysis.compare import generalized_limits
+from uvms.analysis.effort import generalized_limits
 from uvms.model.params import DOF_NAMES
 from uvms.scenarios.loader import builtin_text, load_scenario, parse_toml, validate
 from uvms.sim.result import SimResult
-from uvms.tuning import (
+from uvms.studies.tuning import (
     ERROR_UNIT,
     POOL_SPACES,
     SPACES,
@@ -23,8 +23,8 @@ from uvms.tuning import (
     slew_unit,
     tune,
     tuned_scenario_text,
-    write_report,
 )
+from uvms.studies.tuning_report import write_report
 
 
 def _result(error, tau, T=1e-3, success=True):
@@ -213,7 +213,7 @@ def test_readme_headline_table_is_the_held_out_record():
     """The README's like-for-like table is generated from tuning-heldout.json, not typed."""
     from pathlib import Path
 
-    from uvms.tuning import _eval_table
+    from uvms.studies.tuning_report import _eval_table
 
     root = Path(__file__).resolve().parents[1]
     ev = json.loads((root / "docs/studies/figures/tuning-heldout.json").read_text())

@@ -5,7 +5,7 @@ The Python API (see README.md): :func:`load_scenario`, :func:`replace`,
 Everything loads lazily, so ``import uvms`` stays fast.
 """
 
-__version__ = "0.1.0"
+from ._version import __version__
 
 __all__ = ["SimResult", "__version__", "load_scenario", "replace", "run", "simulate"]
 

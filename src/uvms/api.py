@@ -10,8 +10,15 @@
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
 from typing import Any
+
+from .errors import ConfigError
+from .runs.run import check_memory, run_loaded, run_scenario
+from .scenarios.loader import apply_overrides, build, run_setup, set_key, validate
+from .scenarios.loader import load_scenario as _load
 
 
 def load_scenario(name_or_path: str, overrides: list[str] | None = None):
@@ -19,8 +26,6 @@ def load_scenario(name_or_path: str, overrides: list[str] | None = None):
 
     ``overrides``: ``"key=value"`` strings as for ``uvms run --set``.
     """
-    from .scenarios.loader import load_scenario as _load
-
     return _load(name_or_path, overrides)
 
 
@@ -31,11 +36,6 @@ def replace(scenario, changes: dict[str, Any]):
     ``{"controller.T": 0.002, "controller.K_P[0]": 0.8}``. Raises
     :class:`uvms.errors.ConfigError` naming the key for a bad key or value.
     """
-    import json
-
-    from .errors import ConfigError
-    from .scenarios.loader import set_key, validate
-
     data = json.loads(scenario.model_dump_json())
     for key, value in changes.items():
         try:
@@ -52,26 +52,26 @@ def simulate(scenario, *, strict: bool = False, progress=None):
     in m and rad, ``result.dof_names``, ``result.success`` and ``result.message``.
     Logs every ``output.every``-th step, like ``uvms run``.
     """
-    from .runner import check_memory
-    from .scenarios.loader import build, run_setup
-
     setup = build(scenario, strict=strict)
     check_memory(setup)
     return run_setup(setup, progress=progress, log_every=scenario.output.every)
 
 
 def run(scenario, out_dir: str | Path | None = None, *, overwrite: bool = False, **kwargs):
-    """Run into a run directory as ``uvms run`` does; returns a :class:`uvms.runner.RunOutput`.
+    """Run into a run directory as ``uvms run`` does; returns a :class:`uvms.runs.run.RunOutput`.
 
     ``scenario``: a built-in name, a TOML path or a :class:`Scenario`
     (``replace``'s result). ``.metrics`` is the ``metrics.json`` content,
     ``.result`` the :class:`SimResult`, ``.out_dir`` the directory.
     """
-    from .runner import run_scenario
-
     if isinstance(scenario, str | Path):
         return run_scenario(str(scenario), out_dir, overwrite=overwrite, **kwargs)
-    return run_scenario(scenario, out_dir, overwrite=overwrite, **kwargs)
+    overrides = kwargs.pop("overrides", None)
+    dump = json.loads(scenario.model_dump_json())
+    data = apply_overrides(json.loads(scenario.model_dump_json()), overrides or [])
+    text = "# written by uvms.run() from a Scenario object\n" + to_toml(dump)
+    checked = validate(data, scenario.name)
+    return run_loaded(text, data, checked, out_dir, overrides, overwrite=overwrite, **kwargs)
 
 
 def to_toml(data: dict) -> str:
@@ -79,8 +79,6 @@ def to_toml(data: dict) -> str:
 
     ``None`` values are left out (they mean "the default").
     """
-    import json
-    import math
 
     def scalar(v) -> str:
         if isinstance(v, bool):

@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
+import sys
+import warnings
 from pathlib import Path
+
+from ..errors import ConfigError
+from .console import Progress
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = """Animate a run directory written by `uvms run` in 3-D: the vehicle hull as its box,
 the arm links as cylinders, joints, thrusters as arrows scaled by the logged thrust (the
@@ -44,8 +52,6 @@ def register(subparsers) -> None:
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    from ..errors import ConfigError
-
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -87,7 +93,7 @@ def animate_run(
 
 def _record(run_dir: Path, paths) -> None:
     """List files written into a run directory under ``exports`` in its manifest."""
-    from ..rundir import RunDir
+    from ..runs.rundir import RunDir
 
     for p in paths:
         p = Path(p)
@@ -96,12 +102,8 @@ def _record(run_dir: Path, paths) -> None:
 
 
 def cmd_animate(args) -> int:
-    import warnings
-
     progress = None
     if not args.quiet:
-        from ..cli import Progress
-
         bar = Progress("animate")
 
         def progress(k, n):
@@ -119,8 +121,6 @@ def cmd_animate(args) -> int:
             posture=not args.no_posture,
             progress=progress,
         )
-    import sys
-
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     print(

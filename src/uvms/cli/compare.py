@@ -5,6 +5,12 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .._version import __version__
+from ..errors import ConfigError
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
+
 HELP = """Run several controllers on the identical scenario (plant, reference, disturbance,
 actuation, sensing, noise seed) and print a table of RMS / max error per DOF, end-effector
 RMS / max, control effort RMS, control total variation sum |tau(k) - tau(k-1)| and the
@@ -70,9 +76,8 @@ def register(subparsers) -> None:
 
 
 def _open_out(args):
-    """The run directory (see :mod:`uvms.rundir`), opened before any simulation runs."""
-    from .. import __version__
-    from ..rundir import RunDir, default_dir
+    """The run directory (see :mod:`uvms.runs.rundir`), opened before any simulation runs."""
+    from ..runs.rundir import RunDir, default_dir
     from ..scenarios.loader import load_scenario
 
     name = load_scenario(args.scenario, args.set).name
@@ -84,8 +89,7 @@ def _open_out(args):
 
 
 def cmd_compare(args) -> int:
-    from ..analysis.compare import format_table, run_comparison, write_comparison
-    from ..errors import ConfigError
+    from ..studies.compare import format_table, run_comparison, write_comparison
 
     if args.seeds < 1:
         raise ConfigError(f"--seeds must be >= 1, got {args.seeds}")
@@ -115,7 +119,7 @@ def cmd_compare(args) -> int:
             ) from None
         if args.noise is None:
             raise ConfigError("--velocity-cutoff needs --noise (it configures that sensing)")
-    from ..sweep.engine import default_workers
+    from ..studies.sweep.engine import default_workers
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
+
+from ..errors import ConfigError
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = "write a run's trajectory as CSV, Parquet or MATLAB .mat"
 
@@ -26,8 +32,6 @@ FORMATS = {"csv": ".csv", "parquet": ".parquet", "mat": ".mat"}
 
 
 def register(subparsers) -> None:
-    import argparse
-
     sp = subparsers.add_parser(
         "export", help=HELP, description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -39,9 +43,8 @@ def register(subparsers) -> None:
 
 
 def cmd_export(args) -> int:
-    from ..errors import ConfigError
-    from ..rundir import RunDir, RunDirError
-    from ..trajectory import read_run, write_csv, write_mat, write_parquet_columns
+    from ..runs.rundir import RunDir, RunDirError
+    from ..runs.trajectory import read_run, write_csv, write_mat, write_parquet_columns
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():

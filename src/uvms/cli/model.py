@@ -2,9 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
+from pathlib import Path
 
 import numpy as np
+
+from ..errors import ConfigError
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = """Models describe a UVMS by files: a TOML model file (vehicle in Fossen/SNAME
 notation, thrusters, drives, per-link hydrodynamics) and the arm's URDF. Built-in models
@@ -57,8 +64,6 @@ def _load(name):
 
 
 def _check(plant, source) -> None:
-    from ..errors import ConfigError
-
     msgs = plant.check()
     if msgs:
         raise ConfigError(f"{source}: " + "; ".join(msgs))
@@ -167,13 +172,9 @@ def describe(plant) -> str:
 
 def load_like(plant, **options):
     """The same model file with other plant options."""
-    import dataclasses
-
     from ..model.plant import from_spec
 
     src = plant._source
-    from pathlib import Path
-
     base = Path(src).parent if Path(src).is_file() else None
     opts = dataclasses.replace(plant.options, **options)
     if base is None:  # built from parameters (paper): regenerate

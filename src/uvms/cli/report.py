@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = """Write RUN_DIR/report.html: one self-contained file (every script inline, no network
 needed to open it) with the scenario as run, the manifest, the metrics table over the steady
@@ -27,8 +31,6 @@ def register(subparsers) -> None:
 
 
 def cmd_report(args) -> int:
-    import time
-
     from ..viz.report import write_report
 
     t0 = time.perf_counter()

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import sys
 
+from .console import Progress, notify, tracking_table
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
+
 HELP = "run a scenario and write metrics, trajectory and figures"
 
 DESCRIPTION = (
@@ -43,8 +48,7 @@ def register(subparsers) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..cli import Progress, _fmt_table, notify
-    from ..runner import run_scenario
+    from ..runs.run import run_scenario
 
     progress = None if args.quiet else Progress(f"{args.scenario}")
     out = run_scenario(
@@ -54,7 +58,7 @@ def cmd_run(args) -> int:
     for w in out.warnings:
         print(f"warning: {w}", file=sys.stderr)
     m = out.metrics
-    print(_fmt_table(m))
+    print(tracking_table(m))
     for extra in m.get("printed_tables", []):
         print(extra)
     for line in m.get("fault_lines", []):

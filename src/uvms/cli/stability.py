@@ -9,6 +9,7 @@ points on both sides of every predicted boundary (:mod:`uvms.analysis.stability_
 
 from __future__ import annotations
 
+import argparse
 import datetime as _dt
 import math
 import os
@@ -17,7 +18,11 @@ import sys
 import time
 from pathlib import Path
 
+from .._version import __version__
 from ..errors import ConfigError
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = "stability of a scenario's loop: the paper's conditions, the exact loop, maps"
 
@@ -29,8 +34,6 @@ EPILOG = """examples:
 
 
 def register(subparsers) -> None:
-    import argparse
-
     sp = subparsers.add_parser(
         "stability",
         help=HELP,
@@ -150,7 +153,6 @@ def _single_threaded_blas() -> None:
 
 def cmd_stability(args) -> int:
     _single_threaded_blas()
-    from .. import __version__
     from ..analysis import stability_report as sr
 
     speed = _speed(args.speed)
@@ -177,7 +179,7 @@ def cmd_stability(args) -> int:
             raise ConfigError(f"{opt} {name!r}: not a DOF; valid: {valid}")
     _check_args(args, report)
     name = report.scenario.name
-    from ..rundir import RunDir, default_dir
+    from ..runs.rundir import RunDir, default_dir
 
     out = Path(args.out) if args.out is not None else default_dir(f"stability-{name}")
     meta = {"kind": "stability", "scenario_name": name, "uvms_version": __version__}
@@ -186,7 +188,6 @@ def cmd_stability(args) -> int:
 
 
 def _analyse_into(args, report, laws, out, rd, t0) -> int:
-    from .. import __version__
     from ..analysis import stability_report as sr
     from ..analysis import stability_validation as sv
     from ..io import atomic_write_json, git_revision

@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from ..errors import ConfigError
+
+# Start-up time: `uvms` imports every verb module to build its parser, so the
+# machinery a verb runs is imported inside its functions.
 
 HELP = """Run many variants of one scenario on dask.distributed and collect one row per run in
 DIR/results.parquet (loads directly in pandas or polars): the varied values, the seed, every
@@ -55,10 +61,6 @@ def register(subparsers) -> None:
 
 
 def _dir(args, verb: str):
-    from pathlib import Path
-
-    from ..errors import ConfigError
-
     if not args.dir:
         raise ConfigError(f"uvms sweep {verb} needs the sweep directory: uvms sweep {verb} DIR")
     d = Path(args.dir)
@@ -71,17 +73,15 @@ def _dir(args, verb: str):
 
 
 def cmd_sweep(args) -> int:
-    from ..errors import ConfigError
-
     if args.spec == "show":
-        from ..sweep.figures import format_summary
+        from ..studies.sweep.figures import format_summary
 
         d = _dir(args, "show")
         metrics = [m.strip() for m in args.metrics.split(",")] if args.metrics else None
         print(format_summary(d, metrics, markdown=args.markdown))
         return 0
     if args.spec == "plot":
-        from ..sweep.figures import sweep_figures
+        from ..studies.sweep.figures import sweep_figures
 
         for p in sweep_figures(_dir(args, "plot")):
             print(p)
@@ -90,7 +90,7 @@ def cmd_sweep(args) -> int:
         raise ConfigError(f"unexpected argument {args.dir!r}; the output directory is --out DIR")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
-    from ..sweep.engine import run_sweep
+    from ..studies.sweep.engine import run_sweep
 
     def on_plan(plan, n_done):
         for w in plan.warnings:
@@ -107,7 +107,7 @@ def cmd_sweep(args) -> int:
         print("uvms: sweep interrupted; finished runs are in the table, rerun the same command "
               "to resume", file=sys.stderr)  # fmt: skip
         return 130
-    from ..sweep.figures import format_summary
+    from ..studies.sweep.figures import format_summary
 
     print(format_summary(res.out))
     c = res.counts

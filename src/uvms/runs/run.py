@@ -1,6 +1,6 @@
 """Run a scenario into a run directory: metrics, trajectory, figures, manifest.
 
-The directory is a :class:`uvms.rundir.RunDir`: refused if not empty (unless
+The directory is a :class:`uvms.runs.rundir.RunDir`: refused if not empty (unless
 ``overwrite``), locked while the run writes, and its ``manifest.json`` goes
 from ``running`` to ``complete``, ``failed`` or ``interrupted`` with every
 file's size and sha256, whatever exception ends the run. Every file is
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import platform
+import threading
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -21,12 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .analysis.metrics import end_effector_error, tracking_metrics, window_text
-from .errors import ResourceError
-from .io import atomic_savez, atomic_write_json, atomic_write_text, git_revision
+from .._version import __version__
+from ..analysis.metrics import end_effector_error, tracking_metrics, window_text
+from ..analysis.paper_tables import format_tables, tables
+from ..errors import ResourceError
+from ..io import atomic_savez, atomic_write_json, atomic_write_text, git_revision
+from ..scenarios.loader import build, load_scenario_text, run_setup
+from ..sim.simulator import available_memory, format_bytes, memory_estimate
 from .rundir import RunDir, default_dir, deferred_sigint
-from .scenarios.loader import build, load_scenario_text, run_setup
+from .trajectory import column_specs, meta_json, trajectory_arrays, trajectory_meta, write_parquet
 
 
 @dataclass(frozen=True)
@@ -63,8 +67,6 @@ def check_memory(setup) -> int:
     that reduces it (``output.every``), or ``simulation.duration`` where the
     per-step arrays alone do not fit.
     """
-    from .sim.simulator import available_memory, format_bytes, memory_estimate
-
     sc = setup.scenario
     T = float(setup.controller.T)
     n_steps = int(round(sc.simulation.duration / T))
@@ -98,8 +100,6 @@ def _warm_up(setup, say: Callable[[str], None]) -> None:
     """Compile every kernel (numba caches them on disk after the first run), so that
     ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
     second; if it takes over 2 s, they are being compiled, and the user is told."""
-    import threading
-
     timer = threading.Timer(2.0, say, ["compiling kernels (first run only, about 10 s)"])
     timer.daemon = True
     timer.start()
@@ -194,7 +194,25 @@ def fault_report(setup, result) -> dict:
 
 
 def run_scenario(
-    name_or_path,
+    name_or_path: str | Path,
+    out_dir: str | Path | None = None,
+    overrides: list[str] | None = None,
+    **options,
+) -> RunOutput:
+    """Load a built-in scenario or a TOML file, then :func:`run_loaded`. Returns what was written.
+
+    ``overrides``: ``"key=value"`` strings as for ``uvms run --set``; ``options`` as
+    for :func:`run_loaded`. Raises :class:`uvms.errors.ConfigError` (or a subclass)
+    for any bad input, before the directory is created.
+    """
+    text, data, scenario = load_scenario_text(str(name_or_path), overrides)
+    return run_loaded(text, data, scenario, out_dir, overrides, **options)
+
+
+def run_loaded(
+    text: str,
+    data: dict,
+    scenario,
     out_dir: str | Path | None = None,
     overrides: list[str] | None = None,
     *,
@@ -204,15 +222,15 @@ def run_scenario(
     overwrite: bool = False,
     notify: Callable[[str], None] | None = None,
 ) -> RunOutput:
-    """Load, build, simulate and write one scenario run. Returns what was written.
+    """Build, simulate and write one loaded scenario into a run directory.
 
-    ``name_or_path``: a built-in name, a TOML path or a :class:`Scenario`.
+    ``text``: the scenario file as given (written as ``scenario.toml``, headed by
+    the ``overrides``); ``data``: the resolved dict (the manifest's
+    ``scenario_resolved``); ``scenario``: the validated :class:`Scenario`.
     ``overwrite`` clears a non-empty run directory (else it is refused);
     ``notify(text)`` receives status lines for the user (kernel compilation,
-    saving after a Ctrl-C). Raises :class:`uvms.errors.ConfigError` (or a
-    subclass) for any bad input, before the directory is created where possible.
+    saving after a Ctrl-C).
     """
-    text, data, scenario = _scenario_source(name_or_path, overrides)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         setup = build(scenario, strict=strict)
@@ -227,30 +245,7 @@ def run_scenario(
         return _run_and_write(setup, rd, warn_msgs, progress, figures, notify)
 
 
-def _scenario_source(obj, overrides):
-    """(text, data, scenario) of a name, a path or a :class:`Scenario` object."""
-    if isinstance(obj, str | Path):
-        return load_scenario_text(str(obj), overrides)
-    import json
-
-    from .api import to_toml
-    from .scenarios.loader import apply_overrides, validate
-
-    data = apply_overrides(json.loads(obj.model_dump_json()), overrides or [])
-    scenario = validate(data, obj.name)
-    header = "# written by uvms.run() from a Scenario object\n"
-    return header + to_toml(json.loads(obj.model_dump_json())), data, scenario
-
-
 def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> RunOutput:
-    from .trajectory import (
-        column_specs,
-        meta_json,
-        trajectory_arrays,
-        trajectory_meta,
-        write_parquet,
-    )
-
     scenario, out = setup.scenario, rd.path
     say = notify or (lambda text: None)
     _warm_up(setup, say)
@@ -275,9 +270,6 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
     metrics["logged_rows"] = result.rows
     metrics.update(fault_report(setup, result))
     if scenario.analysis.paper_tables and result.steps > 0:
-        from .analysis.metrics import tracking_metrics
-        from .analysis.paper_tables import format_tables, tables
-
         ctrl = getattr(setup.controller, "controlled", None)
         unmeasured = None if ctrl is None else ~np.asarray(ctrl, bool)
         full = result.full_rate()
@@ -316,7 +308,7 @@ def _no_metrics(setup, result, steady_from: float) -> dict:
 
 
 def _figures(setup, result, out: Path, steady: float) -> None:
-    from .plotting import figures as fg
+    from ..plotting import figures as fg
 
     title = f"{setup.scenario.name}: "
     ctrl = getattr(setup.controller, "controlled", None)

@@ -24,6 +24,7 @@ import contextlib
 import datetime as _dt
 import errno
 import hashlib
+import json
 import os
 import platform
 import shutil
@@ -31,7 +32,8 @@ import signal
 import threading
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
+from ..io import atomic_write_json
 
 MANIFEST = "manifest.json"
 LOCK = ".uvms.lock"
@@ -197,8 +199,6 @@ class RunDir:
 
     def manifest(self) -> dict:
         """The directory's manifest (empty if it has none or it is unreadable)."""
-        import json
-
         try:
             return json.loads((self.path / MANIFEST).read_text(encoding="utf-8"))
         except (OSError, ValueError):
@@ -206,8 +206,6 @@ class RunDir:
 
     def record_export(self, name: str) -> None:
         """List a file added after the run under ``exports`` in the manifest."""
-        from .io import atomic_write_json
-
         data = self.manifest()
         if not data:
             return
@@ -232,8 +230,6 @@ class RunDir:
         return out
 
     def write_manifest(self, status: str, message: str | None = None) -> None:
-        from .io import atomic_write_json
-
         if status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {status!r}")
         self.status = status

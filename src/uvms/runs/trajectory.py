@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .model.params import DOF_NAMES, DOF_UNITS
+from ..errors import ConfigError
+from ..io import atomic_write_with
+from ..model.params import DOF_NAMES, DOF_UNITS
 
 #: ξ's components, SNAME names: body-frame u, v, w, r and the joint rates
 XI_NAMES = ("u", "v", "w", "r", "dq1", "dq2", "dq3", "dq4", "dq5")
@@ -227,8 +229,6 @@ def write_parquet(path: Path, arrays: dict, meta: dict) -> None:
 def write_parquet_columns(path: Path, cols, meta: dict) -> None:
     import pyarrow.parquet as pq
 
-    from .io import atomic_write_with
-
     table = table_from_columns(cols, meta)
     # byte-stream split suits float signals: 30 % smaller than dictionary encoding here
     atomic_write_with(
@@ -259,8 +259,6 @@ def read_run(run_dir: Path) -> tuple[list, dict]:
             arrays = {k: z[k] for k in z.files}
         meta = json.loads(str(arrays.pop("meta_json"))) if "meta_json" in arrays else {}
         return column_specs(arrays, meta), meta
-    from .errors import ConfigError
-
     raise ConfigError(
         f"{str(run_dir)!r} has no trajectory.parquet or trajectory.npz: not a uvms run directory"
     )
@@ -270,8 +268,6 @@ def write_csv(path: Path, cols, meta: dict) -> None:
     """CSV: one header row of the column names (units in the names), then the rows."""
     import pyarrow.csv as pcsv
 
-    from .io import atomic_write_with
-
     table = table_from_columns(cols, meta)
     atomic_write_with(Path(path), lambda tmp: pcsv.write_csv(table, tmp))
 
@@ -279,8 +275,6 @@ def write_csv(path: Path, cols, meta: dict) -> None:
 def write_mat(path: Path, cols, meta: dict) -> None:
     """MATLAB ``.mat`` (v5): one double column vector per column, and a ``meta`` struct."""
     from scipy.io import savemat
-
-    from .io import atomic_write_with
 
     mdict = {name: v.reshape(-1, 1) for name, v, _, _ in cols}
     info = {

@@ -8,7 +8,7 @@ Where each row's gains come from (:func:`resolve_controllers`):
     The published law with the paper's gains: the scenario's own controller
     if it is a DTDE, else the ``paper-sim`` gains.
 ``<kind>`` (``tdc``, ``tde``, ``pid``, ``ctc``, ``smc``) and ``dtde-tuned``
-    The gains found by the one tuning procedure (:mod:`uvms.tuning`; gain
+    The gains found by the one tuning procedure (:mod:`uvms.studies.tuning`; gain
     sets in ``uvms/scenarios/gains/``, ``uvms list --gains``) for the run's
     conditions: on a scenario with the pool actuators the *pool* set
     (``tuned-<kind>-pool``, tuned with the pool vehicle's actuators and
@@ -47,9 +47,7 @@ saturation measures (see :func:`controller_metrics`).
 
 from __future__ import annotations
 
-import functools
 import math
-import re
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -57,366 +55,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.effort import LIST_KEYS, SCALAR_KEYS
 from ..errors import ConfigError
-from ..sim.result import SimResult
+from ..io import atomic_savefig, atomic_write_json
+from ..scenarios.loader import build, load_scenario_text
+from ..sensing.scaled import DEFAULT_VELOCITY_CUTOFF_HZ
+from .controllers import ControllerEntry, resolve_controllers, volt_driven
+from .sweep.engine import run_tasks
+from .sweep.spec import Run
 
-__all__ = [
-    "Comparison",
-    "ControllerEntry",
-    "controller_metrics",
-    "format_table",
-    "generalized_limits",
-    "resolve_controllers",
-    "run_comparison",
-    "write_comparison",
-]
-
-BASELINE_KINDS = ("tdc", "tde", "pid", "ctc", "smc")
-_MODEL_ERROR = re.compile(r"^(ctc|smc)([+-])(\d+(?:\.\d+)?)%?$")
-#: Entries of each controller table that are forces per unit (scaled for volt-driven joints).
-_FORCE_UNIT_KEYS = {
-    "dtde": ("Mbar_prime",),
-    "tdc": ("Mbar",),
-    "tde": ("Mbar",),
-    "pid": ("K_p", "K_i", "K_d", "integral_limit"),
-}
-_SCALARS = ("ee_rms_m", "ee_max_m", "effort_rms", "effort_tv", "saturated_frac", "over_limit_frac")
-_LISTS = (
-    "rms", "max", "effort_rms_dof", "effort_tv_dof", "saturated_frac_dof", "over_limit_frac_dof",
-)  # fmt: skip
-
-
-@dataclass(frozen=True)
-class ControllerEntry:
-    """One row of a comparison: a label, its validated controller table and where it came from."""
-
-    label: str
-    config: object
-    source: str
-
-
-def _volts(scenario) -> bool:
-    """True if the scenario's joint commands are volts (pool actuation)."""
-    act = getattr(scenario, "actuation", None)
-    return act is not None and act.kind == "pool"
-
-
-def _scenario_controller(name_or_path: str) -> tuple[dict, bool]:
-    """(controller table, its joint gains are in volts) of a built-in name or a file."""
-    from ..scenarios.loader import load_scenario
-
-    sc = load_scenario(name_or_path)
-    return sc.controller.model_dump(), _volts(sc)
-
-
-def _adapt(table: dict, scenario, in_volts: bool) -> dict:
-    """Give a controller table the scenario's T and controlled mask, and its command units.
-
-    ``in_volts``: the table's joint gains are already per volt (they come from
-    a scenario with pool actuation) and are not converted again.
-    """
-    own = scenario.controller
-    table = dict(table)
-    table["T"] = own.T
-    mask = getattr(own, "controlled", None)
-    if mask is not None:
-        table["controlled"] = list(mask)
-    if _volts(scenario) and not in_volts:
-        from ..actuation.motors import paper_joint_drives
-
-        k_v = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
-        for key in _FORCE_UNIT_KEYS.get(table["kind"], ()):
-            if table.get(key) is not None:
-                table[key] = (np.asarray(table[key], dtype=float) / k_v).tolist()
-    return table
-
-
-def _validate_for(schema, table, scenario, tok, source):
-    """The controller table validated against the scenario plant's DOFs."""
-    from pydantic import ValidationError
-
-    from ..scenarios.loader import plant_dofs
-
-    try:
-        with plant_dofs(scenario.plant):
-            return schema.model_validate(table)
-    except ValidationError as exc:
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"])
-        own = _own_gain_kinds(scenario.name)
-        also = f" (scenario {scenario.name!r} ships gains for: dtde, {', '.join(own)})"
-        also = also if own else ""
-        raise ConfigError(
-            f"--controllers {tok!r} (gains from {source}): {where}: "
-            f"{first['msg'].removeprefix('Value error, ')}; for this plant give a scenario or "
-            f".toml file whose [controller] has one gain per DOF{also}"
-        ) from None
-
-
-def _own_gain_kinds(name: str) -> list[str]:
-    """The kinds ``K`` with a shipped gain set ``NAME-K`` (see :func:`_own_gain_file`)."""
-    return [k for k in BASELINE_KINDS if _own_gain_file(f"{name}-{k}") is not None]
-
-
-def _own_gain_file(name: str) -> str | None:
-    """Path of the shipped gain set ``name``, or None (see ``loader.gain_set_file``)."""
-    from ..scenarios.loader import gain_set_file
-
-    return gain_set_file(name)
-
-
-_GAIN_SUFFIXES = (("-clean", "-clean"), ("-robust", ""), ("-pool", "-pool"))
-
-
-def _gain_set(tok: str, noisy: bool, pool: bool = False) -> tuple[str, str]:
-    """(kind, file suffix) for a tuned-gains token.
-
-    ``-clean``, ``-robust`` or ``-pool`` force a set; otherwise the pool set for a scenario
-    with the pool actuators, else the robust set with noise and the clean set without.
-    """
-    for suffix, files in _GAIN_SUFFIXES:
-        if tok.endswith(suffix):
-            return tok.removesuffix(suffix).removesuffix("-tuned"), files
-    return tok.removesuffix("-tuned"), "-pool" if pool else ("" if noisy else "-clean")
-
-
-def _gain_table(name: str) -> tuple[dict, bool]:
-    """(controller table in N / N·m units, False) of a shipped gain set."""
-    from ..tuning import gain_table
-
-    # a pool set holds volts on the joints: back to N·m here, _adapt converts to the
-    # scenario's command units (so a pool set also runs on a direct-actuation scenario)
-    return gain_table(name, torque_units=True), False
-
-
-def resolve_controllers(
-    tokens: Sequence[str], scenario, *, noisy: bool | None = None
-) -> list[ControllerEntry]:
-    """Controller tables for ``tokens`` (module docstring), adapted to ``scenario``.
-
-    ``noisy`` picks the gain set of a plain ``<kind>`` token: the robust set
-    (tuned with and without noise) if True, the clean set if False; default
-    True unless the scenario's sensing is perfect.
-
-    Raises
-    ------
-    ConfigError
-        For an unknown token, naming the valid ones.
-    """
-    from ..scenarios.loader import builtin_names
-    from ..scenarios.schema import controller_kinds
-    from ..tuning import gain_names
-
-    kinds = controller_kinds()
-    if noisy is None:
-        sensing = getattr(scenario, "sensing", None)
-        noisy = sensing is not None and sensing.kind != "perfect"
-    actuation = getattr(scenario, "actuation", None)
-    pool = actuation is not None and actuation.kind == "pool"
-    tuned = ("dtde-tuned", *BASELINE_KINDS)
-    out = []
-    seen = set()
-    for raw in tokens:
-        tok = raw.strip()
-        if not tok:
-            continue
-        if tok in seen:
-            raise ConfigError(f"--controllers lists {tok!r} twice")
-        seen.add(tok)
-        m = _MODEL_ERROR.match(tok)
-        gains = _own_gain_file(f"{scenario.name}-{tok}") if tok in BASELINE_KINDS else None
-        gains = gains or (_own_gain_file(tok) if tok.startswith(f"{scenario.name}-") else None)
-        if gains is not None:
-            table, in_volts = _scenario_controller(gains)
-            source = f"{Path(gains).stem} (this scenario's gain set)"
-        elif tok == "dtde":
-            own = scenario.controller
-            if own.kind == "dtde":
-                paper = scenario.plant.model in (None, "paper-uvms")
-                what = "paper gains" if paper else "its gains"
-                table, source = own.model_dump(), f"scenario {scenario.name!r} ({what})"
-                in_volts = _volts(scenario)
-            else:
-                table, in_volts = _scenario_controller("paper-sim")
-                source = "paper-sim (paper gains)"
-        elif re.sub(r"-(clean|robust|pool)$", "", tok) in tuned:
-            kind, files = _gain_set(tok, noisy, pool)
-            table, in_volts = _gain_table(f"tuned-{kind}{files}")
-            source = f"tuned-{kind}{files} (uvms.tuning)"
-        elif m:
-            kind, sign, pct = m.group(1), m.group(2), float(m.group(3))
-            f = 1.0 + (pct if sign == "+" else -pct) / 100.0
-            if f <= 0:
-                raise ConfigError(f"{tok!r}: model error must stay above -100 %")
-            files = _gain_set(kind, noisy, pool)[1]
-            table, in_volts = _gain_table(f"tuned-{kind}{files}")
-            table["model_error"] = dict(added_mass=f, damping=f, link_mass=f)
-            source = f"tuned-{kind}{files}, every model factor × {f:g}"
-        elif tok in gain_names():
-            (table, in_volts), source = _gain_table(tok), f"{tok} (uvms.tuning)"
-        elif tok.endswith(".toml") or tok in builtin_names():
-            (table, in_volts), source = _scenario_controller(tok), tok
-        else:
-            valid = ["dtde", "dtde-tuned", *BASELINE_KINDS, "<any of these>-clean",
-                     "<any of these>-robust", "<any of these>-pool", "ctc+30", "ctc-15",
-                     "a gain set of `uvms list --gains`"]  # fmt: skip
-            raise ConfigError(
-                f"unknown controller {tok!r}; valid: {', '.join(valid)}, a built-in scenario "
-                "name or a .toml file"
-            )
-        table = _adapt(table, scenario, in_volts)
-        schema = kinds[table["kind"]][0]
-        out.append(ControllerEntry(tok, _validate_for(schema, table, scenario, tok, source),
-                                   source))  # fmt: skip
-    if not out:
-        raise ConfigError("--controllers is empty; give e.g. dtde,tdc,pid,ctc")
-    return out
-
-
-# --------------------------------------------------------------------------- metrics
-
-
-@functools.cache
-def generalized_limits() -> tuple[np.ndarray, np.ndarray] | None:
-    """Per-DOF capacity (lo, hi) of the pool vehicle's actuators, N / N·m, or None.
-
-    For each vehicle axis alone: the range of τ_j whose thrusts u = B⁺τ
-    (Eq. 24, 26) stay within [−10, 30] N (X, Z: [−20, 60] N; Y: ±20 N;
-    N: [−14.8, 44.4] N·m). For the joints: the drives' stall torque at
-    ±5 V (±14.5 N·m for q1..q4, ±1.2 N·m for q5). Computed from
-    :mod:`uvms.actuation`; None if that is unavailable.
-    """
-    try:
-        from ..actuation.motors import paper_joint_drives
-        from ..actuation.thrusters import configuration_matrix, pool_vehicle_thrusters
-
-        thr = pool_vehicle_thrusters()
-        bp = np.linalg.pinv(configuration_matrix(thr))
-        f_min = np.array([t.f_min for t in thr])
-        f_max = np.array([t.f_max for t in thr])
-        lo, hi = np.empty(9), np.empty(9)
-        for j in range(4):
-            col = bp[:, j]
-            nz = np.abs(col) > 1e-12
-            up = np.where(col[nz] > 0, f_max[nz] / col[nz], f_min[nz] / col[nz])
-            dn = np.where(col[nz] > 0, f_min[nz] / col[nz], f_max[nz] / col[nz])
-            lo[j], hi[j] = dn.max(), up.min()
-        drives = paper_joint_drives()
-        hi[4:] = drives.stall_torque_per_volt * 5.0
-        lo[4:] = -hi[4:]
-        return lo, hi
-    except Exception:  # noqa: BLE001 - the actuation package is optional here
-        return None
-
-
-def scenario_limits(scenario, limits=None) -> tuple:
-    """(limits, volt_limit) for :func:`controller_metrics` on a scenario's runs.
-
-    With the pool actuation chain the joint commands are volts, so the joint
-    limits are the drives' ±``joint_command_limit``.
-    """
-    vlim = scenario.actuation.joint_command_limit
-    lim = limits
-    if lim is None and scenario.actuation.kind == "pool" and generalized_limits() is not None:
-        lo, hi = (a.copy() for a in generalized_limits())
-        lo[4:], hi[4:] = -vlim, vlim
-        lim = (lo, hi)
-    return lim, vlim
-
-
-def _saturation(result: SimResult, mask: np.ndarray, volt_limit: float | None) -> np.ndarray:
-    """(N, n) bool: the actuator of that DOF was at its limit in that sample."""
-    cmd, app = result.tau_cmd[mask], result.tau_applied[mask]
-    ch = result.channels
-    if "wrench_deficit" in ch or "volts" in ch:
-        sat = np.zeros(cmd.shape, dtype=bool)
-        nvv = 4  # the pool vehicle; a model file's vehicle has one deficit per vehicle DOF
-        if "wrench_deficit" in ch:
-            nvv = ch["wrench_deficit"].shape[1]
-            sat[:, :nvv] = np.abs(ch["wrench_deficit"][mask]) > 1e-6
-        if "volts" in ch and volt_limit is not None:
-            sat[:, 4:9] = np.abs(ch["volts"][mask]) >= volt_limit * (1.0 - 1e-9)
-        elif "volts" not in ch:  # model actuation: joint torques clipped at the drives' limits
-            sat[:, nvv:] = np.abs(app[:, nvv:] - cmd[:, nvv:]) > 1e-9 * (1.0 + np.abs(cmd[:, nvv:]))
-        return sat
-    return np.abs(app - cmd) > 1e-9 * (1.0 + np.abs(cmd))
-
-
-def controller_metrics(
-    plant,
-    result: SimResult,
-    steady_from: float,
-    limits=None,
-    volt_limit: float | None = None,
-    tracking=None,
-) -> dict:
-    """The comparison's figures for one run, over t ≥ ``steady_from``.
-
-    Returns a dict with
-
-    - ``rms``, ``max``: (n,) lists, tracking error e = ζ_d − ζ per DOF, m / rad;
-    - ``ee_rms_m``, ``ee_max_m``: end-effector position error norm, m;
-    - ``effort_rms_dof``: RMS of the applied τ_i, N / N·m; ``effort_rms`` =
-      √mean‖τ‖² (SI units mixed: dominated by the vehicle forces);
-    - ``effort_tv_dof``: Σ_k |τ_i(k) − τ_i(k−1)|, N / N·m; ``effort_tv``:
-      their sum over the DOFs (same caveat);
-    - ``saturated_frac(_dof)``: fraction of samples in which an actuator was
-      at its limit. With the pool actuation chain: the thrusters could not
-      produce the commanded vehicle wrench (its ``wrench_deficit`` channel is
-      not zero) or a joint drive sat at ±``volt_limit``. Otherwise: the
-      applied τ differs from the command (0 for direct actuation);
-    - ``over_limit_frac(_dof)``: fraction of samples in which the command
-      lies outside ``limits`` = (lo, hi) (default :func:`generalized_limits`,
-      the pool actuators' capacity per DOF): how often the pool vehicle would
-      have saturated. NaN when no limits are known;
-    - ``success``, ``message``, ``seed``, ``steps``.
-
-    Entries are NaN if the run produced no sample in the window.
-    """
-    from .metrics import tracking_metrics
-
-    n = result.zeta.shape[1] if result.zeta.ndim == 2 else 9
-    mask = result.t >= steady_from - 1e-12
-    out = {"success": bool(result.success), "message": result.message, "seed": result.seed,
-           "steps": int(result.steps)}  # fmt: skip
-    if result.steps < 2 or mask.sum() < 2:
-        nan = [math.nan] * n
-        out.update({k: math.nan for k in _SCALARS})
-        out.update({k: list(nan) for k in _LISTS})
-        return out
-    stride = max(1, int(mask.sum()) // 20000)
-    # ``tracking``: the run's TrackingMetrics if the caller has them (the sweep does)
-    tm = tracking or tracking_metrics(plant, result, steady_from, stride=stride)
-    tau = result.tau_applied[mask]
-    cmd = result.tau_cmd[mask]
-    dtau = np.abs(np.diff(tau, axis=0))
-    tv_dof = dtau.sum(axis=0)
-    sat = _saturation(result, mask, volt_limit)
-    lim = generalized_limits() if limits is None else limits
-    if lim is not None and len(lim[0]) != n:  # not the paper's plant: its own model's limits
-        lim = plant.generalized_limits()
-    if lim is not None:
-        lo, hi = (np.asarray(a, dtype=float) for a in lim)
-        over = (cmd < lo - 1e-12) | (cmd > hi + 1e-12)
-        over_dof = over.mean(axis=0).tolist()
-        over_any = float(over.any(axis=1).mean())
-    else:
-        over_dof, over_any = [math.nan] * n, math.nan
-    out.update(
-        rms=tm.rms.tolist(),
-        max=tm.max.tolist(),
-        ee_rms_m=tm.ee_rms_m,
-        ee_max_m=tm.ee_max_m,
-        effort_rms=float(np.sqrt(np.mean(np.sum(tau**2, axis=1)))),
-        effort_rms_dof=np.sqrt(np.mean(tau**2, axis=0)).tolist(),
-        effort_tv=float(tv_dof.sum()),
-        effort_tv_dof=tv_dof.tolist(),
-        saturated_frac=float(sat.any(axis=1).mean()),
-        saturated_frac_dof=sat.mean(axis=0).tolist(),
-        over_limit_frac=over_any,
-        over_limit_frac_dof=over_dof,
-    )
-    return out
+__all__ = ["Comparison", "format_table", "run_comparison", "write_comparison"]
 
 
 def _aggregate(label: str, entry: ControllerEntry, runs: list[dict]) -> dict:
@@ -431,16 +79,17 @@ def _aggregate(label: str, entry: ControllerEntry, runs: list[dict]) -> dict:
         else failed[0] + (f" (and {len(failed) - 1} more seed(s))" if len(failed) > 1 else "")
     )
     use = ok if ok else runs
-    for k in _SCALARS:
+    for k in SCALAR_KEYS:
         v = np.array([r[k] for r in use], dtype=float)
         row[k] = float(np.mean(v)) if ok else math.nan
         row[f"{k}_std"] = float(np.std(v)) if ok else math.nan
-    for k in _LISTS:
+    for k in LIST_KEYS:
         v = np.array([r[k] for r in use], dtype=float)
         row[k] = np.mean(v, axis=0).tolist() if ok else [math.nan] * v.shape[1]
         row[f"{k}_std"] = np.std(v, axis=0).tolist() if ok else [math.nan] * v.shape[1]
     row["seeds"] = [r["seed"] for r in runs]
-    row["per_seed"] = [{k: r[k] for k in ("seed", "success", "message", *_SCALARS)} for r in runs]
+    keys = ("seed", "success", "message", *SCALAR_KEYS)
+    row["per_seed"] = [{k: r[k] for k in keys} for r in runs]
     return row
 
 
@@ -529,8 +178,6 @@ def run_comparison(
         many processes, ``scheduler`` on an existing one; default (None, None)
         one after another in this process.
     """
-    from ..scenarios.loader import build, load_scenario_text
-
     if not (isinstance(seeds, int) and seeds >= 1):
         raise ConfigError(f"seeds must be an integer >= 1, got {seeds!r}")
     _, data, scenario = load_scenario_text(scenario_name_or_path, overrides)
@@ -548,7 +195,7 @@ def run_comparison(
     steady = scenario.analysis.steady_from
     comp = Comparison(
         scenario=scenario.name, dof_names=(), steady_from=steady, seeds=seed_list, noise=noise,
-        rows=[], pool_actuation=_volts(scenario),
+        rows=[], pool_actuation=volt_driven(scenario),
     )  # fmt: skip
     if seeds > 1 and not random_sources(scenario, noise):
         comp.warnings.append(
@@ -558,8 +205,6 @@ def run_comparison(
             "--noise SCALE or pick a scenario with noisy sensing to make seeds differ"
         )
     if noise is not None:
-        from ..sensing.scaled import DEFAULT_VELOCITY_CUTOFF_HZ
-
         comp.velocity_cutoff_hz = list(
             DEFAULT_VELOCITY_CUTOFF_HZ
             if velocity_cutoff_hz is None
@@ -590,14 +235,11 @@ def run_comparison(
 
 
 def _run_seeds(bases, seed_list, limits, progress, *, workers, scheduler):
-    """Every (controller, seed) as one task of the sweep engine (:mod:`uvms.sweep.engine`).
+    """Every (controller, seed) as one task of the sweep engine (:mod:`uvms.studies.sweep.engine`).
 
     Returns (traces, runs): per label, the decimated time series and the
     :func:`controller_metrics` figures of each seed, in seed order.
     """
-    from ..sweep.engine import run_tasks
-    from ..sweep.spec import Run
-
     runs = [Run(f"r{i:05d}", i, label, {}, {}, None, s)
             for i, (label, s) in enumerate((lb, s) for lb in bases for s in seed_list)]  # fmt: skip
     done = [0]
@@ -621,9 +263,9 @@ def _run_seeds(bases, seed_list, limits, progress, *, workers, scheduler):
         m = dict(res["metrics"])
         m.update(success=res["status"] == "complete", message=res["message"], seed=run.seed)
         n = len(m.get("dof_names") or ()) or 9
-        for k in _SCALARS:
+        for k in SCALAR_KEYS:
             m.setdefault(k, math.nan)
-        for k in _LISTS:
+        for k in LIST_KEYS:
             m.setdefault(k, [math.nan] * n)
         per_run[run.controller].append(m)
         traces[run.controller].append(res.get("trace") or {})
@@ -760,8 +402,6 @@ def comparison_dict(comp: Comparison) -> dict:
 
 def write_comparison(comp: Comparison, out_dir, *, figures: bool = True) -> list[Path]:
     """Write ``comparison.json`` and (optionally) overlay figures into ``out_dir``."""
-    from ..io import atomic_write_json
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "comparison.json"]
@@ -793,9 +433,7 @@ def overlay_figures(comp: Comparison, out: Path) -> list[Path]:
     all controllers spend mostly on the same disturbance, as small
     multiples: one row per controller, vehicle and arm DOFs apart.
     """
-    from matplotlib.figure import Figure
-
-    from ..io import atomic_savefig
+    from matplotlib.figure import Figure  # plotting loads only when a figure is drawn
 
     names = comp.dof_names
     units = comp.plant.dof_units

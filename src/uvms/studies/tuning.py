@@ -58,7 +58,7 @@ The procedure, the same for all controllers (``dtde``, ``tdc``, ``tde``,
    link masses, the controllers keeping the nominal model) and the Eq. (25)
    disturbance; mean ± std and the worst case (:func:`write_report`).
 
-``python -m uvms.tuning`` tunes the pool set (~70 min on a shared 2-core
+``uvms tune`` tunes the pool set (~70 min on a shared 2-core
 machine), writes ``uvms/scenarios/gains/tuned-<kind>-pool.toml`` and
 ``docs/studies/figures/tuning-pool.json``, evaluates
 (``tuning-heldout.json``) and rewrites ``docs/studies/tuning.md``; see
@@ -67,21 +67,24 @@ machine), writes ``uvms/scenarios/gains/tuned-<kind>-pool.toml`` and
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import math
 import re
-import sys
 import time
 import warnings
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
+from ..actuation.motors import paper_joint_drives
+from ..analysis.effort import generalized_limits
+from ..analysis.noise import ScaledPoolSensing
+from ..errors import ConfigError
+from ..scenarios.loader import build, load_scenario, run_setup
+from ..scenarios.schema import controller_kinds
+from .gainsets import gain_table
 
 
 @dataclass(frozen=True)
@@ -254,7 +257,7 @@ class TuneResult:
 #: x and y get the depth sensor's (uvms.analysis.noise).
 ERROR_UNIT = (0.01, 0.01, 0.01, math.radians(0.5)) + (math.radians(0.03),) * 5
 #: Unit of the control rate in the cost: the pool actuators' full range
-#: (uvms.analysis.compare.generalized_limits) in this time, s. Per sample of T the unit is
+#: (uvms.analysis.effort.generalized_limits) in this time, s. Per sample of T the unit is
 #: range·T/SLEW_TIME: 1 % of the range per sample at T = 1 ms, 0.1 % at T = 0.1 ms.
 SLEW_TIME = 0.1
 #: The sensing conditions every candidate runs under: perfect sensing, and 1× pool noise.
@@ -263,8 +266,6 @@ CONDITIONS = (None, 1.0)
 
 def slew_unit(T: float) -> np.ndarray:
     """(9,) unit of |τ(k) − τ(k−1)| in the cost, N / N·m: actuator range · T / SLEW_TIME."""
-    from .analysis.compare import generalized_limits
-
     lim = generalized_limits()
     if lim is None:  # pragma: no cover - uvms.actuation missing
         raise ConfigError("the tuning cost needs uvms.actuation for the actuator ranges")
@@ -295,10 +296,6 @@ def run_cost(result, steady_from: float, T: float, controlled=None) -> tuple[np.
 def _evaluate(args) -> tuple[list[float], bool, str, dict]:
     """Worker: run the tuning scenario under every condition; per-DOF cost and its parts."""
     scenario_name, table, conditions, seed = args
-    from .analysis.noise import ScaledPoolSensing
-    from .scenarios.loader import build, load_scenario, run_setup
-    from .scenarios.schema import controller_kinds
-
     sc = load_scenario(scenario_name)
     cfg = controller_kinds()[table["kind"]][0].model_validate(table)
     with warnings.catch_warnings():
@@ -351,9 +348,7 @@ def tune(
     jobs : worker processes.
     spaces : the search spaces (default :data:`SPACES`; :data:`POOL_SPACES` for the pool set).
     """
-    from scipy.stats import qmc
-
-    from .scenarios.loader import build, load_scenario
+    from scipy.stats import qmc  # scipy.stats takes ~0.5 s to import; only a search needs it
 
     spaces = SPACES if spaces is None else spaces
     if kind not in spaces:
@@ -372,8 +367,6 @@ def tune(
     zeta0 = setup.reference.sample([0.0])[0, 0]
     m = setup.plant.diagonal_inertia(zeta0)
     if space.command_units and sc.actuation.kind == "pool":
-        from .actuation.motors import paper_joint_drives
-
         # joint commands are volts: m_i per unit of command, M_ii / (N·m per V)
         m = m / np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
     mask = getattr(sc.controller, "controlled", None)
@@ -394,8 +387,6 @@ def tune(
 
     pool = None
     if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
         pool = ProcessPoolExecutor(max_workers=jobs)
 
     def run_batch(Us):
@@ -547,71 +538,6 @@ SETS = {
 }  # fmt: skip
 
 
-def gain_names() -> list[str]:
-    """Names of the shipped tuned gain sets (``uvms list --gains``), e.g. ``tuned-tdc-pool``."""
-    from .scenarios.loader import gain_set_names
-
-    return gain_set_names()
-
-
-def gain_path(name: str) -> str:
-    """Path of a shipped gain set's TOML file (:class:`UnknownScenarioError` names the valid)."""
-    import difflib
-
-    from .errors import UnknownScenarioError
-    from .scenarios.loader import gain_set_file
-
-    names = gain_names()
-    path = gain_set_file(name)
-    if path is None:
-        close = difflib.get_close_matches(name, names, n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise UnknownScenarioError(
-            f"no tuned gain set {name!r}; valid: {', '.join(names)} (`uvms list --gains`).{hint}"
-        )
-    return path
-
-
-def load_gain_set(name: str):
-    """A shipped gain set as a validated :class:`~uvms.scenarios.schema.Scenario`.
-
-    Each gain file is a complete scenario (its tuning scenario with the tuned
-    ``[controller]``), so ``uvms run PATH`` runs it; its ``[controller]`` table is the gains.
-    """
-    from .scenarios.loader import load_scenario
-
-    return load_scenario(gain_path(name))
-
-
-def gain_table(name: str, *, torque_units: bool = False) -> dict:
-    """The ``[controller]`` table of a shipped gain set, as a dict.
-
-    With ``torque_units``, entries that a volt-driven gain set holds in volts (the joint
-    entries of force-like gains, :data:`FORCE_UNIT_KEYS`, of a set tuned with ``[actuation]
-    kind = "pool"``) are multiplied by the drives' N·m per V, so that every table is in the
-    N / N·m units of the sets tuned without drives.
-    """
-    sc = load_gain_set(name)
-    table = sc.controller.model_dump()
-    if torque_units and sc.actuation.kind == "pool":
-        from .actuation.motors import paper_joint_drives
-
-        k_v = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
-        for key in FORCE_UNIT_KEYS.get(table["kind"], ()):
-            if table.get(key) is not None:
-                table[key] = (np.asarray(table[key], dtype=float) * k_v).tolist()
-    return table
-
-
-#: Entries of each controller table in command units (volts on the pool's joints).
-FORCE_UNIT_KEYS = {
-    "dtde": ("Mbar_prime",),
-    "tdc": ("Mbar",),
-    "tde": ("Mbar",),
-    "pid": ("K_p", "K_i", "K_d", "integral_limit"),
-}
-
-
 def tuned_scenario_text(
     res: TuneResult, base_text: str, suffix: str = "", set_doc: str = ""
 ) -> str:
@@ -626,9 +552,9 @@ def tuned_scenario_text(
     }.get(suffix, "one run with this scenario's own actuators and sensors")
     flag = {"": " --set robust", "-clean": " --set clean"}.get(suffix, "")
     lines = [
-        f"# tuned-{res.kind}{suffix}: the {res.kind} gains found by `python -m uvms.tuning{flag}`",
+        f"# tuned-{res.kind}{suffix}: the {res.kind} gains found by `uvms tune{flag}`",
         f"# ({set_doc})" if set_doc else "#",
-        "# (procedure: uvms/tuning.py, docs/studies/tuning.md);",
+        "# (procedure: uvms/studies/tuning.py, docs/studies/tuning.md);",
         "# per-DOF cost = RMS error / sensor accuracy + RMS control change per sample /",
         f"# (actuator range x T / {SLEW_TIME:g} s), {sensing}.",
         f"# Search space per DOF: {res.space.doc}.",
@@ -651,7 +577,7 @@ def tuned_scenario_text(
     )
     body = re.sub(
         r'^description = ".*"$',
-        f'description = "{res.kind} with gains tuned by uvms.tuning '
+        f'description = "{res.kind} with gains tuned by uvms tune '
         f'({suffix.strip("-") or "robust"}'
         ' set)"',
         body, count=1, flags=re.M,
@@ -697,8 +623,6 @@ def model_error_overrides(rng: np.random.Generator, spread: float = MODEL_ERROR_
     Every entry gets its own factor, uniform in [1 − spread, 1 + spread]; the controller keeps
     the nominal model (see :func:`evaluate_run`).
     """
-    from .scenarios.loader import load_scenario
-
     v = load_scenario(EVAL_SCENARIO).plant
     out = []
     for key, val in (
@@ -722,9 +646,6 @@ def held_out_setup(table: dict, overrides: list[str], base: list[str] = ()):
     ``overrides``; the controller is built on the scenario with ``base`` only, so a
     model-based law keeps the *nominal* model when ``overrides`` change the plant.
     """
-    from .scenarios.loader import build, load_scenario
-    from .scenarios.schema import controller_kinds
-
     nominal = load_scenario(EVAL_SCENARIO, list(base))
     cfg = controller_kinds()[table["kind"]][0].model_validate(table)
     with warnings.catch_warnings():
@@ -740,8 +661,6 @@ def held_out_setup(table: dict, overrides: list[str], base: list[str] = ()):
 def evaluate_run(args) -> dict:
     """Worker: one held-out run of one gain table; its metrics (over t ≥ steady_from)."""
     table, overrides, seed, base = args
-    from .scenarios.loader import run_setup
-
     setup, cfg, nominal = held_out_setup(table, overrides, base)
     t0 = time.perf_counter()
     r = run_setup(setup, seed=seed)
@@ -800,8 +719,6 @@ def evaluate(
     (e.g. a shorter duration in tests). Returns ``{"rows": {label: {"gains": ...,
     "runs": {cond: [...]}, "summary": {cond|"all": {metric: {mean, std, worst}}}}}, ...}``.
     """
-    from .scenarios.loader import load_scenario
-
     rows = EVAL_ROWS if rows is None else rows
     conditions = EVAL_CONDITIONS if conditions is None else conditions
     say = log or (lambda s: None)
@@ -818,8 +735,6 @@ def evaluate(
             plan[cond] = [([], s0 + j) for j in range(n)]
     pool = None
     if jobs > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
         pool = ProcessPoolExecutor(max_workers=jobs)
     out = {"scenario": EVAL_SCENARIO, "model_error_range": MODEL_ERROR_RANGE,
            "eq25_gain": list(EQ25_GAIN), "seed": seed,
@@ -867,354 +782,3 @@ def _summarise(runs: dict) -> dict:
                     "std": float(v.std()) if len(v) else math.nan, "worst": worst}  # fmt: skip
         summary[g] = d
     return summary
-
-
-# --------------------------------------------------------------------------- report
-
-FIG = Path("docs/studies/figures")
-_ROW_KIND = {"dtde (paper gains)": "dtde", "dtde-tuned": "dtde"}
-_METRIC_HEAD = {
-    "cost": "cost J", "e_z_mm": "e_z mm", "e_psi_deg": "e_ψ °", "e_q_deg": "e_q °",
-    "thrust_tv_N_per_s": "thrust TV N/s", "volts_tv_V_per_s": "drive TV V/s",
-    "saturated_frac": "saturated",
-}  # fmt: skip
-
-
-def _g(x: float, d: int = 3) -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "—"
-    if isinstance(x, float) and math.isinf(x):
-        return "∞"
-    return f"{x:.{d}g}"
-
-
-def _gain_rows(summary: dict, dofs=range(9), marks=True) -> list[str]:
-    lines = []
-    for kind, res in summary.items():
-        ctrl = res["controller"]
-        bound = res.get("on_bound") or _on_bound_from_theta(res)
-        for key, val in ctrl.items():
-            if not isinstance(val, list) or key == "controlled":
-                continue
-            cells = []
-            for i in dofs:
-                hit = [h for h in bound[i] if _PARAM_OF.get((kind, h.split()[0])) == key]
-                cells.append(_g(val[i]) + (" (b)" if marks and hit else ""))
-            lines.append(f"| {kind} | {key} | " + " | ".join(cells) + " |")
-    return lines
-
-
-def _on_bound_from_theta(res: dict, tol: float = 0.01) -> list[list[str]]:
-    """:meth:`TuneResult.on_bound` recomputed from a JSON record's ``theta_best`` and bounds."""
-    th = np.log10(np.asarray(res["theta_best"], dtype=float))
-    lo, hi = (np.log10(np.asarray(b, dtype=float)) for b in res["bounds"])
-    u = (th - lo) / (hi - lo)
-    return [[f"{n} {'lower' if x <= tol else 'upper'}" for n, x in zip(res["parameters"], row,
-             strict=True) if x <= tol or x >= 1 - tol] for row in u]  # fmt: skip
-
-
-#: which table entry a search parameter mostly sets (to mark gains whose parameter is on a bound)
-_PARAM_OF = {
-    ("dtde", "Mbar/m"): "Mbar_prime", ("dtde", "K_P"): "K_P", ("dtde", "K_D"): "K_D",
-    ("tdc", "Mbar/m"): "Mbar", ("tdc", "omega"): "K_P", ("tde", "Mbar/m"): "Mbar",
-    ("tde", "omega"): "K_P", ("tde", "f_c"): "accel_cutoff_hz", ("pid", "kappa"): "K_p",
-    ("pid", "omega"): "K_d", ("pid", "beta"): "K_i", ("ctc", "omega"): "K_P",
-    ("ctc", "zeta"): "K_D", ("smc", "Lambda"): "Lambda", ("smc", "K/m"): "K",
-    ("smc", "rho/m"): "rho", ("smc", "c"): "c",
-}  # fmt: skip
-
-
-def _eval_table(ev: dict, group: str = "all") -> list[str]:
-    cols = list(_METRIC_HEAD)
-    lines = [
-        "| controller | model | " + " | ".join(_METRIC_HEAD[c] for c in cols) + " | failed |",
-        "|---|---|" + "---|" * len(cols) + "---|",
-    ]
-    for label, row in ev["rows"].items():
-        sm = row["summary"][group]
-        kind = _ROW_KIND.get(label, label)
-        model = "plant model" if kind in ("ctc", "smc") else "none"
-        cells = []
-        for c in cols:
-            m = sm[c]
-            d = 2 if c == "saturated_frac" else 3
-            cells.append(f"{_g(m['mean'], d)} ± {_g(m['std'], 2)} ({_g(m['worst'], d)})")
-        lines.append(
-            f"| {label} | {model} | " + " | ".join(cells) + f" | {sm['failed']}/{sm['runs']} |"
-        )
-    return lines
-
-
-def _verdict(ev: dict) -> list[str]:
-    """Data-driven sentences: where the tuned DTDE ranks on each headline metric."""
-    rows = {k: v["summary"]["all"] for k, v in ev["rows"].items()}
-    if "dtde-tuned" not in rows:
-        return []
-    others = [k for k in rows if k not in ("dtde-tuned", "dtde (paper gains)")]
-    out = []
-    for c, what in (("cost", "total cost J (tracking + smoothness)"),
-                    ("cost_error", "tracking part of J"), ("cost_smooth", "smoothness part of J"),
-                    ("e_z_mm", "depth error"), ("e_psi_deg", "heading error"),
-                    ("e_q_deg", "joint error"), ("thrust_tv_N_per_s", "thrust total variation"),
-                    ("volts_tv_V_per_s", "drive-voltage total variation")):  # fmt: skip
-        mine = rows["dtde-tuned"][c]["mean"]
-        order = sorted(others + ["dtde-tuned"], key=lambda k: rows[k][c]["mean"])
-        rank = order.index("dtde-tuned") + 1
-        best = next(k for k in order if k != "dtde-tuned")
-        b = rows[best][c]["mean"]
-        rel = f"{mine / b:.2g}× {best}'s {_g(b)}" if b > 0 else f"vs {best}'s {_g(b)}"
-        out.append(f"- {what}: dtde-tuned {_g(mine)}, rank {rank} of {len(order)} ({rel})")
-    return out
-
-
-def write_report(path: Path | str = Path("docs/studies/tuning.md"), fig_dir=FIG) -> Path:
-    """Write ``docs/studies/tuning.md`` from the JSON records in ``fig_dir``."""
-    from .io import atomic_write_text
-
-    def load(name):
-        f = Path(fig_dir) / name
-        return json.loads(f.read_text()) if f.is_file() else None
-
-    pool, ev = load("tuning-pool.json"), load("tuning-heldout.json")
-    clean, robust = load("tuning-clean.json"), load("tuning.json")
-    L = [
-        "# How every controller got its gains",
-        "",
-        "<!-- generated by `python -m uvms.tuning` (uvms.tuning.write_report); do not edit -->",
-        "",
-        "One procedure tunes every controller (`dtde`, `tdc`, `tde`, `pid`, `ctc`, `smc`);",
-        "[`src/uvms/tuning.py`](../../src/uvms/tuning.py) implements it and its docstring is",
-        "the reference. The README's headline comparison is the **pool set** below: gains",
-        "tuned under the constraints the pool vehicle flies with, then evaluated on",
-        "conditions the tuning never saw. The sets tuned on paper-sim's plant without",
-        "actuator limits are kept at the end as **limit cases**.",
-        "",
-        "## The procedure (pool set)",
-        "",
-        "1. **Tuning scenario** `pool-tuning` (`uvms show pool-tuning --toml`): the pool",
-        "   experiment's plant (5 N net buoyancy), actuators and sensors, T = 0.1 ms, but a",
-        "   4 s motion of its own (0.1 m dive, −10° yaw, an arm move through other",
-        "   postures, each in 3 s: about the pool experiment's speeds), no Eq. (25)",
-        "   disturbance, noise seed 1000, nominal plant.",
-        "2. **Constraints** (the same for every law): thrusters +30/−10 N through",
-        "   u = B⁺τ and clipping, joint drives ±5 V (joint commands in volts), the",
-        "   sign compensator and anti-windup of `pool-experiment`; depth 1 cm, compass",
-        "   0.5°, encoders 0.03° (`uvms.sensing.sensors`), fresh readings every sample as",
-        "   in `pool-experiment`, velocities from filtered differences (3 Hz z, 5 Hz ψ,",
-        "   20 Hz joints). Only z, ψ, q1..q5 are measured and controlled.",
-        "3. **Cost** per controlled DOF, one run, over t ≥ 0.25 s:",
-        "   J_i = RMS(e_i)/a_i + RMS(τ_i(k) − τ_i(k−1)) / (r_i·T/0.1 s), with a_i the",
-        "   sensor accuracy (1 cm, 0.5°, 0.03°), τ the *applied* force or torque",
-        "   (after the actuator limits) and r_i the actuator's range on that DOF (Z 80 N,",
-        "   N 59 N·m, q1..q4 29 N·m, q5 2.4 N·m): one sensor accuracy of error costs as",
-        "   much as a command that sweeps the actuator's full range in 0.1 s. J = Σ_i J_i.",
-        "4. **Search** per DOF, log-uniform in the bounds below (force-like parameters",
-        "   normalised by m_i = M_ii(ζ_d(0)) per unit of command, only to place the box):",
-        "   a scrambled-Sobol global stage shared by all DOFs, then 4 rounds of local",
-        "   search (half-width 0.15 → 0.02 of the unit box) perturbing one inertial",
-        "   coupling group at a time; the result is the best whole run.",
-        "",
-        "| controller | parameters per DOF (bounds) | map to gains |",
-        "|---|---|---|",
-    ]
-    for kind, sp in POOL_SPACES.items():
-        b = ", ".join(f"{n} ∈ [{lo:g}, {hi:g}]" for n, lo, hi in zip(sp.names, sp.lo, sp.hi,
-                                                                  strict=True))  # fmt: skip
-        L.append(f"| {kind} | {b} | {sp.doc} |")
-    if pool:
-        n = {k: v["evaluations"] for k, v in pool.items()}
-        w = sum(v["wall_s"] for v in pool.values())
-        L += ["", f"Candidates per controller: {', '.join(f'{k} {v}' for k, v in n.items())}; "
-              f"wall time {w / 60:.0f} min for all six with 2 worker processes on a shared "
-              "2-core machine.", "",
-              "## The gains (pool set)", "",
-              "Controller units: M̄' V·s/rad on the joints (N·s/m, N·m·s/rad on z, ψ), M̄ V·s²/rad "
-              "(kg, kg·m²), PID in V per rad (N per m) and per s; ctc and smc in 1/s², 1/s, "
-              "N / N·m. x and y are not controlled (their entries are unused and not shown). "
-              "(b): the parameter behind this gain ended within 1 % of its search bound.", "",
-              "| controller | gain | z | ψ | q1 | q2 | q3 | q4 | q5 |",
-              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-        L += _gain_rows(pool, dofs=range(2, 9))
-        bounds = [f"{k}: " + "; ".join(f"{DOF_ORDER[i]} {', '.join(h)}"
-                                        for i, h in enumerate(v.get("on_bound", [])) if h)
-                  for k, v in pool.items() if any(v.get("on_bound", []))]  # fmt: skip
-        L += ["", "On a search bound: " + (" — ".join(bounds) if bounds else "none") + ". "
-              "The tdc, tde, pid and ctc boxes were widened once (M̄/m from 1e-6 to 1e-8, κ "
-              "from 1e-3 to 1e-5, ζ from 0.1 to 0.01) after a first search ended on those "
-              "bounds, and searched again; pid's vehicle loops still end on κ's lower and β's "
-              "upper bound (tiny proportional and derivative gains, an integral loop) and tdc's "
-              "on the smallest M̄ (z) and largest ω (ψ), a ridge along which only M̄ω² "
-              "matters; those are left as found and marked (b)."]  # fmt: skip
-    if ev:
-        cond = ev["conditions"]
-        L += ["", "## Held-out evaluation", "",
-              f"Every row runs on `{ev['scenario']}` (its own 20 s trajectory, never used in "
-              "tuning; metrics over t ≥ 1 s) under three held-out conditions, the same draws "
-              "for every row:", "",
-              f"- **seeds**: nominal plant, noise seeds {cond['seeds'][0]['seed']}.."
-              f"{cond['seeds'][-1]['seed']} ({len(cond['seeds'])} runs);",
-              f"- **model**: Monte Carlo model error, {len(cond['model'])} runs: every entry of "
-              "the vehicle's mass, added mass, linear and quadratic damping and the link masses "
-              f"scaled by its own factor uniform in 1 ± {ev['model_error_range']:g} "
-              f"(`np.random.default_rng({ev['seed']})`); the controllers keep the nominal "
-              "model and gains;",
-              f"- **eq25**: the Eq. (25) disturbance (ω = π/2 rad/s, onset 4 s, K_dis on z, ψ, "
-              f"q1..q5 = {ev['eq25_gain'][2:]}; x, y are not controlled), {len(cond['eq25'])} "
-              "seeds.", "",
-              "Each cell: mean ± std over all "
-              f"{sum(len(v) for v in cond.values())} held-out runs, (worst case). Cost J as in "
-              "tuning (the cost of the pool experiment's trajectory); e_q is the RMS over the "
-              "five joints; TV = Σ|Δ| per second, summed over the six thrusters or the five "
-              "drives; saturated = share of samples with a thruster or drive at its limit.",
-              ""]  # fmt: skip
-        L += _eval_table(ev)
-        for g, title in (("seeds", "other seeds"), ("model", "model error"),
-                         ("eq25", "Eq. (25) disturbance")):  # fmt: skip
-            L += ["", f"### {title} only", ""] + _eval_table(ev, g)
-        L += ["", "## Where the tuned DTDE stands (held-out, all runs)", ""] + _verdict(ev)
-        L += ["", "DTDE, TDC, TDE and PID use no plant model; CTC and SMC evaluate the nominal "
-              "plant model every sample (and got the true model while tuning)."]  # fmt: skip
-        cpu = sum(r.get("wall_s", 0.0) for row in ev["rows"].values()
-                  for runs in row["runs"].values() for r in runs)  # fmt: skip
-        L += ["", f"Evaluation: {cpu / 60:.0f} min of simulation loop in total (run in 2 "
-              "worker processes)."]  # fmt: skip
-    L += ["", "## Regenerate", "", "```bash",
-          "python -m uvms.tuning     # pool set: tune (gains/tuned-<kind>-pool.toml,",
-          "                          # figures/tuning-pool.json), evaluate",
-          "                          # (figures/tuning-heldout.json), write this page",
-          "python -m uvms.tuning --stage evaluate   # re-evaluate the shipped gains, rewrite page",
-          "python -m uvms.tuning --stage report     # only rewrite this page from the JSON",
-          "python -m uvms.tuning --set clean        # the limit-case sets (below)",
-          "python -m uvms.tuning --set robust",
-          "```", "",
-          "`uvms list --gains` lists the gain sets; `uvms compare pool-experiment "
-          "--controllers dtde,dtde-tuned,tdc,tde,pid,ctc,smc` picks the pool set on a scenario "
-          "with the pool actuators. The JSON files record every candidate (unit-box point, "
-          "cost, per-DOF RMS error and control change), so any point can be re-run."]  # fmt: skip
-    if clean or robust:
-        L += ["", "## Limit cases: paper-sim's plant, unlimited actuators", "",
-              "Tuned on the `tuning` scenario (paper-sim's plant, T = 1 ms, a faster 15 s "
-              "motion, Eq. (25) amplitudes at another frequency and onset), with the same cost "
-              "at T = 1 ms and the bounds of `uvms.tuning.SPACES`. **Not** gains anyone could "
-              "fly: the actuators there take any force, and the *clean* set (perfect sensing) "
-              "ran to the top of its bounds (ctc ω = 1000 rad/s, smc Λ = 1000, PID K_p up to "
-              "2.4e8 N/m), the limit of sampled-data stability. The *robust* set adds a run "
-              "with pool-accuracy noise on all nine DOFs. `uvms compare` uses them on "
-              "scenarios without the pool actuators (clean without noise, robust with); the "
-              "noise, model-error and sample-time studies use them.", "",
-              "Units: M̄' kg/s (kg·m²/s); M̄ kg (kg·m²); K_P 1/s (dtde) or 1/s² (tdc, tde, "
-              "ctc); K_D – (dtde) or 1/s; PID in N/m, N/(m·s), N·s/m; SMC Λ 1/s, K N·s/m, "
-              "ρ N, c s/m. (b): on a search bound.", ""]  # fmt: skip
-        for title, d in (("Robust (perfect sensing + 1× pool noise)", robust),
-                         ("Clean (perfect sensing): the limit case", clean)):  # fmt: skip
-            if d:
-                L += [f"### {title}", "",
-                      "| controller | gain | x | y | z | ψ | q1 | q2 | q3 | q4 | q5 |",
-                      "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
-                L += _gain_rows(d) + [""]
-    path = Path(path)
-    atomic_write_text(path, "\n".join(L).rstrip() + "\n")
-    return path
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m uvms.tuning", description=__doc__.split("\n\n")[0],
-        epilog="With no options: tune the pool set for all six controllers (~40 min on 2 "
-        "cores), write gains/tuned-<kind>-pool.toml, evaluate them on the held-out "
-        "conditions (~10 min) and rewrite docs/studies/tuning.md. Run from the repository root.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )  # fmt: skip
-    p.add_argument("--set", dest="gain_set", choices=sorted(SETS), default="pool",
-                   help="which gain set to tune (default pool: the like-for-like set; clean "
-                   "and robust: the limit cases on paper-sim's plant)")  # fmt: skip
-    p.add_argument("--stage", choices=("all", "tune", "evaluate", "report"), default="all",
-                   help="all (default): tune, then (pool set) evaluate, then write the page; "
-                   "evaluate: held-out evaluation of the shipped pool gains and the page; "
-                   "report: only the page")  # fmt: skip
-    p.add_argument("--kinds", default=",".join(SPACES),
-                   help="comma-separated controller kinds (default all six; with --stage "
-                   "evaluate also 'paper', the pool experiment's own DTDE gains)")  # fmt: skip
-    p.add_argument("--budget", type=int, default=None,
-                   help="simulations per controller (default 160; pool 600)")  # fmt: skip
-    p.add_argument("--global", dest="n_global", type=int, default=None,
-                   help="of which global Sobol points (default 32; pool 120)")  # fmt: skip
-    p.add_argument("--rounds", type=int, default=4)
-    p.add_argument("--noise", type=float, default=1.0, help="noise scale of the robust set's "
-                   "second run")  # fmt: skip
-    p.add_argument("--clean", action="store_true", help="same as --set clean")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (1-2 on a shared box)")
-    p.add_argument("--no-write", action="store_true",
-                   help="do not write uvms/scenarios/gains/tuned-<kind><suffix>.toml")  # fmt: skip
-    p.add_argument("--write", action="store_true", help=argparse.SUPPRESS)  # the old default
-    p.add_argument("--log", default=None,
-                   help="where to write the search record (JSON); default "
-                   "docs/studies/figures/tuning[-clean|-pool].json")  # fmt: skip
-    args = p.parse_args(argv)
-
-    from .io import atomic_write_json, atomic_write_text
-
-    name = "clean" if args.clean else args.gain_set
-    cfg = SETS[name]
-    pool = name == "pool"
-    budget = args.budget or (600 if pool else 160)
-    n_global = args.n_global or (120 if pool else 32)
-    conditions = (None, args.noise) if name == "robust" else cfg["conditions"]
-    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
-    say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
-    if args.stage in ("all", "tune"):
-        from .scenarios.loader import builtin_text
-
-        base_text = builtin_text(cfg["scenario"])
-        gains_dir = Path(__file__).resolve().parent / "scenarios" / "gains"
-        log = args.log or str(FIG / f"tuning{'' if name == 'robust' else '-' + name}.json")
-        for kind in kinds:
-            res = tune(kind, scenario=cfg["scenario"], budget=budget, n_global=n_global,
-                       rounds=args.rounds, conditions=conditions, jobs=args.jobs,
-                       spaces=cfg["spaces"], log=say)  # fmt: skip
-            note = " " + res.note if res.note else ""
-            print(f"{kind}: final per-DOF cost {np.round(res.J_final, 4).tolist()} "
-                  f"({res.wall_s:.0f} s){note}", flush=True)  # fmt: skip
-            bound = [f"{n}: {', '.join(h)}" for n, h in zip(DOF_ORDER, res.on_bound(),
-                                                            strict=True) if h]  # fmt: skip
-            if bound:
-                print(f"{kind}: on a search bound: {'; '.join(bound)}", flush=True)
-            print(controller_toml(res.table), flush=True)
-            if not args.no_write:
-                path = gains_dir / f"tuned-{kind}{cfg['suffix']}.toml"
-                text = tuned_scenario_text(res, base_text, cfg["suffix"], cfg["doc"])
-                atomic_write_text(path, text)
-                path.chmod(0o644)
-            path = Path(log)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            old = json.loads(path.read_text()) if path.is_file() else {}
-            old[kind] = compact(res.summary())
-            # compact: thousands of candidates; one line per controller kind
-            body = ",\n".join(f"{json.dumps(k)}: {json.dumps(v, separators=(',', ':'))}"
-                               for k, v in old.items())  # fmt: skip
-            atomic_write_text(path, "{\n" + body + "\n}\n")
-    if pool and args.stage in ("all", "evaluate"):
-        rows = EVAL_ROWS
-        path = FIG / "tuning-heldout.json"
-        old = json.loads(path.read_text()) if path.is_file() else None
-        if args.kinds != ",".join(SPACES):  # a subset: re-run those rows, keep the others
-            names = {"dtde": "dtde-tuned", "paper": "dtde (paper gains)"}
-            want = {names.get(k, k) for k in kinds}
-            rows = {k: v for k, v in EVAL_ROWS.items() if k in want}
-        keep = {}
-        if old and rows is not EVAL_ROWS:
-            keep = {k: v for k, v in old["rows"].items() if k not in rows}
-
-        def save(ev):
-            merged = dict(ev, rows={**keep, **ev["rows"]})
-            merged["rows"] = {k: merged["rows"][k] for k in EVAL_ROWS if k in merged["rows"]}
-            atomic_write_json(path, merged)
-
-        save(evaluate(rows, jobs=args.jobs, log=say, on_row=save))
-    if args.stage != "tune":
-        print(f"wrote {write_report()}")
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

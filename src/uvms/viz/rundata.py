@@ -1,4 +1,4 @@
-"""Read and check a run directory written by ``uvms run`` (:mod:`uvms.runner`).
+"""Read and check a run directory written by ``uvms run`` (:mod:`uvms.runs.run`).
 
 A run directory holds ``manifest.json``, ``scenario.toml`` (the scenario as
 run, overrides included), ``trajectory.npz`` and usually ``metrics.json``.
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..rundir import RunDirError
+from ..runs.rundir import RunDirError
 
 #: Arrays ``trajectory.npz`` must hold for a picture.
 REQUIRED = ("t", "zeta", "zeta_d")

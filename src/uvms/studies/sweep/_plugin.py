@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from distributed import WorkerPlugin
 
+from ...scenarios.loader import build, validate
+from .execute import warm_up
+
 
 class WarmUp(WorkerPlugin):
     """At worker start: import uvms and run two control steps of the base scenario."""
@@ -14,9 +17,6 @@ class WarmUp(WorkerPlugin):
         self.base = base
 
     def setup(self, worker):
-        from ..scenarios.loader import build, validate
-        from .execute import warm_up
-
         try:
             warm_up(build(validate(self.base, "warm-up")))
         except Exception:  # noqa: BLE001 - the runs report their own problems

@@ -1,6 +1,6 @@
 """Run a sweep on ``dask.distributed``: cluster, tasks, incremental results, resume.
 
-Each run is one Dask task (:func:`uvms.sweep.execute.run_task`). By default a
+Each run is one Dask task (:func:`uvms.studies.sweep.execute.run_task`). By default a
 ``LocalCluster`` with one single-threaded worker process per core is started
 and closed again; ``scheduler="tcp://host:port"`` joins an existing cluster
 (e.g. one started by dask-jobqueue on SLURM, docs/sweeps.md) instead.
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import copy
 import json
+import logging
 import os
 import sys
 import time
@@ -25,8 +26,13 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import ConfigError
+from ...errors import ConfigError
+from ...io import atomic_write_json, atomic_write_text
+from ...scenarios.loader import build, validate
+from .execute import _batch_key, run_batch, run_task
+from .figures import sweep_figures
 from .spec import Run, SweepPlan, expand, load_spec
+from .table import read_rows, row_for, write_table
 
 __all__ = ["SweepOutcome", "default_workers", "run_sweep", "run_tasks"]
 
@@ -46,8 +52,6 @@ def default_workers() -> int:
 
 
 def _client(workers: int | None, scheduler: str | None, processes: bool = True):
-    import logging
-
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -82,9 +86,6 @@ def _shared_part(run: Run) -> tuple:
 
 
 def _base_batchable(base: dict) -> bool:
-    from ..scenarios.loader import build, validate
-    from .execute import _batch_key
-
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -98,7 +99,7 @@ def group_runs(bases: dict, runs: list[Run], workers: int, options: dict | None 
     per group and about 4 groups per worker; a run on its own where batching cannot apply.
 
     Whether a group really shares a plant is checked on the worker
-    (:func:`uvms.sweep.execute.run_batch`); a run that does not fit runs alone.
+    (:func:`uvms.studies.sweep.execute.run_batch`); a run that does not fit runs alone.
     """
     options = options or {}
     if options.get("keep") == "trajectories" or options.get("batch") is False:
@@ -131,14 +132,12 @@ def run_tasks(
     """Run ``runs`` and return ``{run_id: result}``; ``on_result`` sees each as it finishes.
 
     Runs that share a built plant go, a few at a time, through one task of
-    :func:`uvms.sweep.execute.run_batch` (one ``simulate_batch`` call, same
+    :func:`uvms.studies.sweep.execute.run_batch` (one ``simulate_batch`` call, same
     rows as one task per run); ``options["batch"] = False`` turns that off
     and ``options["threads"]`` sets the numba threads per batch (default 1).
     ``in_process``: run them here, without Dask (same task code).
     ``client``: an existing ``distributed.Client`` to use (not closed).
     """
-    from .execute import run_batch, run_task
-
     results: dict[str, dict] = {}
     if not runs:
         return results
@@ -208,9 +207,6 @@ class SweepOutcome:
 
 def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
     """Rows already in DIR for this sweep; refuse a different sweep."""
-    from ..io import atomic_write_json, atomic_write_text
-    from .table import read_rows
-
     meta = out / "sweep.json"
     fp = plan.fingerprint()
     if meta.exists():
@@ -299,8 +295,6 @@ def run_sweep(
     a few per task (the same rows; docs/sweeps.md); ``threads``: numba
     threads per batch task (1 suits one single-threaded worker per core).
     """
-    from .table import row_for, write_table
-
     spec_path = Path(spec_path)
     spec, here = load_spec(spec_path)
     plan = expand(spec, here, str(spec_path))
@@ -347,8 +341,6 @@ def run_sweep(
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     outcome = SweepOutcome(out, plan, rows, len(done), len(todo), time.perf_counter() - t0, counts)
     if figures and rows:
-        from .figures import sweep_figures
-
         outcome.figures = sweep_figures(out)
     return outcome
 

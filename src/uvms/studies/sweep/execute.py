@@ -4,9 +4,9 @@
 to the base scenario, builds and simulates it with the scenario loader
 (:func:`uvms.scenarios.loader.build`, :func:`~uvms.scenarios.loader.run_setup`)
 and computes the run's ``metrics.json`` figures with the runner's own
-:func:`uvms.runner.metrics_dict` and :func:`~uvms.runner.fault_report`,
+:func:`uvms.runs.run.metrics_dict` and :func:`~uvms.runs.run.fault_report`,
 plus the effort, smoothness and saturation figures of
-:func:`uvms.analysis.compare.controller_metrics`. It never raises for a bad
+:func:`uvms.analysis.effort.controller_metrics`. It never raises for a bad
 value or a diverging run: those come back with status ``invalid`` or
 ``failed`` and a message.
 
@@ -25,9 +25,22 @@ import socket
 import time
 import traceback
 import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ...analysis.effort import controller_metrics, scenario_limits
+from ...analysis.metrics import end_effector_error, tracking_metrics
+from ...analysis.paper_tables import tables
+from ...errors import UVMSError
+from ...io import atomic_write_text
+from ...runs.run import _manifest_meta, _run_and_write, fault_report, metrics_dict
+from ...runs.rundir import RunDir
+from ...scenarios.loader import build, run_setup, set_key, validate
+from ...sim.batch import BatchRun, batchable, simulate_batch
+from ...sim.simulator import memory_estimate
+from .spec import toml_value
 
 __all__ = ["run_batch", "run_task", "warm_up"]
 
@@ -57,8 +70,6 @@ def _kinds(scenario) -> tuple:
 
 def warm_up(setup) -> bool:
     """Compile this setup's kernels in this process (once per kind combination)."""
-    from ..scenarios.loader import run_setup
-
     key = _kinds(setup.scenario)
     if key in _WARM:
         return False
@@ -77,15 +88,11 @@ def _worker_name() -> str:
 
 
 def _limits(scenario, limits=None):
-    from ..analysis.compare import scenario_limits
-
     return scenario_limits(scenario, limits)
 
 
 def _effort(setup, result, limits=None) -> dict:
     """`uvms compare`'s effort, smoothness and saturation figures of a run."""
-    from ..analysis.compare import controller_metrics
-
     sc = setup.scenario
     lim, vlim = _limits(sc, limits)
     extra = controller_metrics(setup.plant, result, sc.analysis.steady_from, lim, vlim,
@@ -95,17 +102,12 @@ def _effort(setup, result, limits=None) -> dict:
 
 
 def _metrics(setup, result, limits=None) -> dict:
-    from ..runner import fault_report, metrics_dict
-
     sc = setup.scenario
     steady = sc.analysis.steady_from
     m = metrics_dict(setup, result, steady)
     m.update(fault_report(setup, result))
     m.update(_effort(setup, result, limits))
     if sc.analysis.paper_tables:
-        from ..analysis.metrics import tracking_metrics
-        from ..analysis.paper_tables import tables
-
         ctrl = getattr(setup.controller, "controlled", None)
         unmeasured = None if ctrl is None else ~np.asarray(ctrl, bool)
         m["table2"], m["table3"] = tables(
@@ -116,8 +118,6 @@ def _metrics(setup, result, limits=None) -> dict:
 
 def _trace(setup, result, n: int = 1500) -> dict:
     """Decimated time series for overlay figures: t, e, τ, ‖e_p‖ (a few hundred kB at most)."""
-    from ..analysis.metrics import end_effector_error
-
     if result.steps < 2:
         return {}
     stride = max(1, result.steps // n)
@@ -134,8 +134,6 @@ def _trace(setup, result, n: int = 1500) -> dict:
 
 def _prepare(bases: dict, run):
     """Apply the run's values and build it: ``(data, setup, warning messages)``."""
-    from ..scenarios.loader import build, set_key, validate
-
     data = copy.deepcopy(bases[run.controller])
     for key, value in run.values.items():
         set_key(data, key, value)
@@ -159,8 +157,6 @@ def _finish(out: dict, setup, result, msgs: list[str], options: dict) -> None:
 
 
 def _fail(out: dict, exc: Exception) -> None:
-    from ..errors import UVMSError
-
     if isinstance(exc, UVMSError):
         out["status"], out["message"] = "invalid", str(exc)
     else:
@@ -176,7 +172,7 @@ def run_task(bases: dict, run, options: dict | None = None) -> dict[str, Any]:
     process got meanwhile (below ``wall_s`` when other jobs share the cores).
 
     ``bases`` maps the run's controller label (None: the scenario's own) to
-    the base scenario data; ``run`` is a :class:`uvms.sweep.spec.Run`.
+    the base scenario data; ``run`` is a :class:`uvms.studies.sweep.spec.Run`.
     ``options``: ``keep`` ("metrics" or "trajectories"), ``out`` (the sweep
     directory, for run directories), ``trace`` (also return decimated time
     series, for `uvms compare`'s figures), ``limits`` (actuator limits for
@@ -185,8 +181,6 @@ def run_task(bases: dict, run, options: dict | None = None) -> dict[str, Any]:
     non-finite state); ``invalid`` (a value the scenario rejects);
     ``error`` (anything unexpected, with the traceback's last line).
     """
-    from ..scenarios.loader import run_setup
-
     options = options or {}
     out: dict[str, Any] = {"run_id": run.run_id, "worker": _worker_name(), "metrics": {}}
     t0, c0 = time.perf_counter(), time.process_time()
@@ -216,8 +210,6 @@ _SHARED_SIM = ("duration", "integrator", "substeps", "divergence_limit")
 
 def _batch_key(setup):
     """What the runs of one ``simulate_batch`` call must share; None: not batchable."""
-    from ..sim.batch import batchable
-
     kw = setup.sim_kwargs or {}
     if set(kw) - {*_SHARED_SIM, "seed"} or not batchable(
         setup.controller, setup.actuation, setup.sensing
@@ -234,8 +226,6 @@ def _batch_key(setup):
 
 def _warm_batch(setup, threads: int) -> bool:
     """Compile (or load) the batch kernel in this process, once per kind combination."""
-    from ..sim.batch import BatchRun, simulate_batch
-
     key = ("batch", *_kinds(setup.scenario))
     if key in _WARM:
         return False
@@ -264,8 +254,6 @@ def run_batch(bases: dict, runs: list, options: dict | None = None) -> list[dict
     run: its own build and metrics time plus an equal share of the batch's
     simulation time.
     """
-    from ..sim.batch import BatchRun, simulate_batch
-
     options = options or {}
     if len(runs) == 1 or options.get("keep") == "trajectories":
         return [run_task(bases, r, options) for r in runs]
@@ -291,8 +279,6 @@ def run_batch(bases: dict, runs: list, options: dict | None = None) -> list[dict
             wt, ct = time.perf_counter() - t0, time.process_time() - c0
             batch.append([run, out, setup, msgs, wt, ct])
     if batch:
-        from ..sim.simulator import memory_estimate
-
         kw0, c = batch[0][2].sim_kwargs, batch[0][2].controller
         need = memory_estimate(round(kw0["duration"] / c.T), batch[0][2].plant.dof, kw0["substeps"])
         del batch[max(1, BATCH_MEMORY // max(1, need)) :]  # the rest run one at a time
@@ -329,12 +315,6 @@ def run_batch(bases: dict, runs: list, options: dict | None = None) -> list[dict
 
 def _run_to_dir(setup, data, run, options, warn_msgs):
     """``keep = "trajectories"``: the runner's own run directory (no figures)."""
-    from pathlib import Path
-
-    from ..io import atomic_write_text
-    from ..rundir import RunDir
-    from ..runner import _manifest_meta, _run_and_write
-
     out = Path(options["out"]) / "runs" / run.run_id
     lines = [f"# sweep run {run.run_id}: the base scenario with these values", "#"]
     lines += [f"#   --set {o}" for o in run.overrides()]
@@ -352,8 +332,6 @@ def _run_to_dir(setup, data, run, options, warn_msgs):
 
 def _scenario_text(data: dict, prefix: str = "") -> str:
     """A resolved scenario dict as TOML (runnable with ``uvms run``)."""
-    from .spec import toml_value
-
     scalars, tables, arrays = [], [], []
     for k, v in data.items():
         if isinstance(v, dict):

@@ -14,11 +14,16 @@ Failed and invalid runs are left out of medians and counted in the titles.
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
 from pathlib import Path
 
 import numpy as np
+
+from ...errors import ConfigError
+from ...io import atomic_savefig
+from .table import read_table
 
 __all__ = ["DEFAULT_METRICS", "summary_rows", "format_summary", "sweep_figures"]
 
@@ -44,8 +49,6 @@ def _label(m: str) -> str:
 
 
 def _load(out: Path):
-    from .table import read_table
-
     cols, _ = read_table(Path(out) / "results.parquet")
     meta = json.loads((Path(out) / "sweep.json").read_text(encoding="utf-8"))
     return cols, meta
@@ -119,8 +122,6 @@ def sweep_figures(out: str | Path) -> list[Path]:
     """Write the figures of the sweep in ``out`` (from its results.parquet); returns the paths."""
     from matplotlib.figure import Figure
 
-    from ..io import atomic_savefig
-
     out = Path(out)
     cols, meta = _load(out)
     metrics = _metrics(cols, meta)
@@ -189,8 +190,6 @@ def _heatmaps(out, cols, meta, metrics, grid, ok, bad) -> list[Path]:
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
-    from ..io import atomic_savefig
-
     (ca, la), (cb, lb) = (_key_columns(cols, k) for k in grid)
     if ca is None or cb is None:
         return []
@@ -237,8 +236,6 @@ def _heatmaps(out, cols, meta, metrics, grid, ok, bad) -> list[Path]:
 def _histograms(out, cols, meta, metrics, ok, bad) -> list[Path]:
     from matplotlib.figure import Figure
 
-    from ..io import atomic_savefig
-
     paths = []
     groups = _groups(cols)
     for m in metrics:
@@ -280,10 +277,6 @@ def summary_rows(out: str | Path, metrics: list[str] | None = None) -> tuple[lis
     """
     cols, meta = _load(Path(out))
     if metrics:
-        import difflib
-
-        from ..errors import ConfigError
-
         for m in metrics:
             if m not in cols:
                 close = difflib.get_close_matches(m, list(cols), n=3)
@@ -326,8 +319,6 @@ def summary_rows(out: str | Path, metrics: list[str] | None = None) -> tuple[lis
 
 def format_summary(out: str | Path, metrics: list[str] | None = None, markdown=False) -> str:
     """The summary table as text (aligned columns) or Markdown."""
-    from .table import read_table
-
     header, rows = summary_rows(out, metrics)
     cells = [[_cell(c) for c in r] for r in rows]
     if markdown:

@@ -44,7 +44,17 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from ..errors import ConfigError
+from ...errors import ConfigError
+from ...scenarios.loader import (
+    builtin_names,
+    builtin_text,
+    get_key,
+    parse_key,
+    parse_toml,
+    set_key,
+    validate,
+)
+from ..controllers import resolve_controllers
 
 __all__ = ["DISTRIBUTIONS", "Run", "SweepPlan", "SweepSpec", "expand", "load_spec", "parse_spec"]
 
@@ -133,8 +143,6 @@ def _pair(key: str, name: str, v) -> tuple[float, float]:
 
 def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
     """Validate a parsed sweep file into a :class:`SweepSpec`."""
-    from ..scenarios.loader import parse_key
-
     if not isinstance(data, dict):
         raise SpecError(f"{source}: a sweep file must be a table")
     data = dict(data)
@@ -216,8 +224,6 @@ def _check_key_syntax(parse_key, source, table, key):
 
 def load_spec(path: str | Path) -> tuple[SweepSpec, Path]:
     """(spec, the file's directory) from a sweep file path."""
-    from ..scenarios.loader import parse_toml
-
     p = Path(path)
     if not p.is_file():
         raise SpecError(f"sweep file {str(path)!r} does not exist")
@@ -307,26 +313,18 @@ def _scaled(base, f: float):
 
 
 def _load_base(spec: SweepSpec, here: Path) -> tuple[str, dict]:
-    from ..scenarios.loader import builtin_names, parse_toml
-
     name = spec.scenario
     if name in builtin_names() and not name.endswith(".toml"):
-        from ..scenarios.loader import builtin_text
-
         return name, parse_toml(builtin_text(name), name)
     p = Path(name)
     if not p.is_absolute():
         p = here / p
     if not p.is_file():
-        from ..scenarios.loader import builtin_text
-
         builtin_text(name)  # raises with the valid names and a near miss
     return str(p), parse_toml(p.read_text(encoding="utf-8"), str(p))
 
 
 def _validate(data: dict, what: str):
-    from ..scenarios.loader import validate
-
     try:
         return validate(data, what)
     except ConfigError as exc:
@@ -335,8 +333,6 @@ def _validate(data: dict, what: str):
 
 def _probe(base: dict, key: str, value, source: str, table: str) -> None:
     """Exit-2 check: does ``key`` name a scenario entry, and is ``value`` valid there?"""
-    from ..scenarios.loader import set_key
-
     d = copy.deepcopy(base)
     try:
         set_key(d, key, value)
@@ -347,8 +343,6 @@ def _probe(base: dict, key: str, value, source: str, table: str) -> None:
 
 def _probe_key_only(base: dict, key: str, value, source: str) -> None:
     """A [random] key must name a scenario entry; a bad *value* drawn is the run's problem."""
-    from ..scenarios.loader import set_key, validate
-
     d = copy.deepcopy(base)
     try:
         set_key(d, key, value)
@@ -369,8 +363,6 @@ def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> 
     grid value the scenario rejects, or a scale on a non-number; values drawn
     at random are checked per run (an invalid draw is a row, not an error).
     """
-    from ..scenarios.loader import get_key, set_key
-
     here = Path(here)
     base_source, raw = _load_base(spec, here)
     base = copy.deepcopy(raw)
@@ -382,8 +374,6 @@ def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> 
     scenario = _validate(base, f"{source}: the base scenario {spec.scenario!r} with [set]")
     bases: dict[str | None, dict] = {}
     if spec.controllers:
-        from ..analysis.compare import resolve_controllers
-
         try:
             entries = resolve_controllers(spec.controllers, scenario)
         except ConfigError as exc:
@@ -472,8 +462,6 @@ def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> 
 
 
 def _has(data: dict, key: str) -> bool:
-    from ..scenarios.loader import get_key
-
     try:
         get_key(data, key)
     except ConfigError:

@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from ...io import _tmp_in
+from .spec import toml_value
+
 __all__ = ["flatten_metrics", "read_table", "row_for", "write_table"]
 
 _SKIP = {"scenario", "dof_names", "units", "controlled", "warnings", "printed_tables",
@@ -86,13 +89,11 @@ def _values(run) -> dict:
 
 
 def row_for(run, res: dict, fixed: dict | None = None, controller: dict | None = None) -> dict:
-    """The table row of a finished run (``res`` from :func:`uvms.sweep.execute.run_task`).
+    """The table row of a finished run (``res`` from :func:`uvms.studies.sweep.execute.run_task`).
 
     ``fixed``: the sweep's ``[set]``; ``controller``: the run's controller
     table when the sweep lists controllers (both go into ``replay``).
     """
-    from .spec import toml_value
-
     row: dict[str, Any] = {"run_id": run.run_id, "index": run.index}
     if run.controller is not None:
         row["controller"] = run.controller
@@ -130,8 +131,6 @@ def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = 
     """Write ``rows`` (sorted by run index) to ``path`` atomically, as Parquet."""
     import pyarrow as pa
     import pyarrow.parquet as pq
-
-    from ..io import _tmp_in
 
     rows = sorted(rows, key=lambda r: r["index"])
     cols: list[str] = []
