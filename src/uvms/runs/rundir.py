@@ -11,7 +11,10 @@ output directory through :class:`RunDir`:
   lock if a run dies, so a stale lock never blocks;
 * ``manifest.json`` is written first with status ``running`` and rewritten at
   the end as ``complete``, ``failed`` or ``interrupted``, with the message and
-  every file of the directory with its size in bytes and sha256.
+  every file of the directory with its size in bytes and sha256;
+* with ``resume=True`` (``uvms tune``) an unfinished directory of the same kind
+  and the same ``arguments`` is reopened with its files kept, so the verb can
+  skip what is already on disk; other arguments are refused, naming them.
 
 Used as a context manager, any exception leaves the manifest ``failed`` (with
 the exception's message) and a Ctrl-C leaves it ``interrupted``; the
@@ -93,13 +96,23 @@ class RunDir:
     meta : what the manifest says about the run (scenario, seeds, ...);
         :meth:`update` adds to it.
     flag : how the user named the directory, for messages (``--out``).
+    resume : reopen an unfinished run directory of the same ``meta["kind"]`` and
+        ``meta["arguments"]`` with its files kept (:attr:`resumed` is then True).
     """
 
     def __init__(
-        self, path, *, overwrite: bool = False, meta: dict | None = None, flag: str = "--out"
+        self,
+        path,
+        *,
+        overwrite: bool = False,
+        meta: dict | None = None,
+        flag: str = "--out",
+        resume: bool = False,
     ):
         self.path = Path(path)
         self.overwrite = bool(overwrite)
+        self.resume = bool(resume)
+        self.resumed = False
         self.meta = dict(meta or {})
         self.flag = flag
         self.status = "new"
@@ -121,7 +134,9 @@ class RunDir:
         self._lock()
         try:
             others = sorted(p.name for p in out.iterdir() if p.name != LOCK)
-            if others:
+            if others and self.resume and not self.overwrite and self._resumable():
+                self.resumed = True
+            elif others:
                 if not self.overwrite:
                     shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
                     raise RunDirError(
@@ -140,6 +155,23 @@ class RunDir:
             self._unlock()
             raise
         return self
+
+    def _resumable(self) -> bool:
+        """True if the directory holds an unfinished run of the same kind and arguments."""
+        old = self.manifest()
+        kind = self.meta.get("kind")
+        if not old or old.get("kind") != kind or old.get("status") == "complete":
+            return False
+        then, now = old.get("arguments", {}), self.meta.get("arguments", {})
+        changed = sorted(k for k in then.keys() | now.keys() if then.get(k) != now.get(k))
+        if changed:
+            diff = ", ".join(f"{k}: {then.get(k)!r} then, {now.get(k)!r} now" for k in changed)
+            raise RunDirError(
+                f"{self.flag} {str(self.path)!r} holds an unfinished `uvms {kind}` with other "
+                f"options ({diff}); rerun with the same options to resume it, pass "
+                "--overwrite to start again, or choose a new directory"
+            )
+        return True
 
     def _lock(self) -> None:
         import fcntl

@@ -58,11 +58,12 @@ The procedure, the same for all controllers (``dtde``, ``tdc``, ``tde``,
    link masses, the controllers keeping the nominal model) and the Eq. (25)
    disturbance; mean ± std and the worst case (:func:`write_report`).
 
-``uvms tune`` tunes the pool set (~70 min on a shared 2-core
-machine), writes ``uvms/scenarios/gains/tuned-<kind>-pool.toml`` and
-``docs/studies/figures/tuning-pool.json``, evaluates
-(``tuning-heldout.json``) and rewrites ``docs/studies/tuning.md``; see
-``--help`` for the stages and ``--set clean|robust``.
+``uvms tune`` (:mod:`uvms.cli.tune`) tunes the pool set (~70 min on a shared
+2-core machine) into a run directory: the gain files
+``gains/tuned-<kind>-pool.toml``, the search record ``tuning-pool.json``, the
+held-out evaluation ``tuning-heldout.json`` and the page; ``--update-package``
+copies them into the source checkout (``uvms/scenarios/gains/``,
+``docs/studies/``). See ``uvms tune --help`` for the stages and ``--set clean|robust``.
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -707,6 +709,7 @@ def evaluate(
     log: Callable[[str], None] | None = None,
     base_overrides: list[str] | None = None,
     on_row: Callable[[dict], None] | None = None,
+    gain_dir: Path | None = None,
 ) -> dict:
     """Run every row's gains on the held-out conditions; per-run metrics and their summary.
 
@@ -716,7 +719,9 @@ def evaluate(
     draws for every row); ``eq25`` the Eq. (25) disturbance (:data:`EQ25_GAIN`, ω = π/2,
     onset 4 s). ``on_row(out)`` is called after each row (to save partial results).
     ``base_overrides`` (``--set`` syntax) change the scenario for every run
-    (e.g. a shorter duration in tests). Returns ``{"rows": {label: {"gains": ...,
+    (e.g. a shorter duration in tests). A row's gain set ``NAME`` is read from
+    ``gain_dir/NAME.toml`` if that exists (gains just tuned into a run directory), else
+    from the shipped sets. Returns ``{"rows": {label: {"gains": ...,
     "runs": {cond: [...]}, "summary": {cond|"all": {metric: {mean, std, worst}}}}}, ...}``.
     """
     rows = EVAL_ROWS if rows is None else rows
@@ -737,14 +742,19 @@ def evaluate(
     if jobs > 1:
         pool = ProcessPoolExecutor(max_workers=jobs)
     out = {"scenario": EVAL_SCENARIO, "model_error_range": MODEL_ERROR_RANGE,
-           "eq25_gain": list(EQ25_GAIN), "seed": seed,
+           "eq25_gain": list(EQ25_GAIN), "seed": seed, "base_overrides": list(base_overrides or []),
            "conditions": {c: [{"overrides": o, "seed": s} for o, s in v] for c, v in plan.items()},
            "rows": {}}  # fmt: skip
     t0 = time.perf_counter()
     try:
         for label, name in rows.items():
-            table = (load_scenario(EVAL_SCENARIO).controller.model_dump() if name is None
-                     else gain_table(name))  # fmt: skip
+            fresh = None if name is None or gain_dir is None else Path(gain_dir) / f"{name}.toml"
+            if name is None:
+                table = load_scenario(EVAL_SCENARIO).controller.model_dump()
+            elif fresh is not None and fresh.is_file():
+                table = load_scenario(str(fresh)).controller.model_dump()
+            else:
+                table = gain_table(name)
             base = list(base_overrides or [])
             jobs_ = [(table, o, s, base) for c in plan for o, s in plan[c]]
             res = list(pool.map(evaluate_run, jobs_)) if pool else [evaluate_run(a) for a in jobs_]

@@ -16,7 +16,6 @@ import numpy as np
 from ..io import atomic_write_text
 from .tuning import DOF_ORDER, POOL_SPACES
 
-FIG = Path("docs/studies/figures")
 _ROW_KIND = {"dtde (paper gains)": "dtde", "dtde-tuned": "dtde"}
 _METRIC_HEAD = {
     "cost": "cost J", "e_z_mm": "e_z mm", "e_psi_deg": "e_ψ °", "e_q_deg": "e_q °",
@@ -96,6 +95,8 @@ def _verdict(ev: dict) -> list[str]:
     if "dtde-tuned" not in rows:
         return []
     others = [k for k in rows if k not in ("dtde-tuned", "dtde (paper gains)")]
+    if not others:  # nothing to rank against (an evaluation of the DTDE rows only)
+        return []
     out = []
     for c, what in (("cost", "total cost J (tracking + smoothness)"),
                     ("cost_error", "tracking part of J"), ("cost_smooth", "smoothness part of J"),
@@ -112,12 +113,21 @@ def _verdict(ev: dict) -> list[str]:
     return out
 
 
-def write_report(path: Path | str = Path("docs/studies/tuning.md"), fig_dir=FIG) -> Path:
-    """Write ``docs/studies/tuning.md`` from the JSON records in ``fig_dir``."""
+def write_report(
+    path: Path | str, fig_dir: Path | str | None = None, *, records: dict | None = None
+) -> Path:
+    """Write the tuning page to ``path`` from the JSON records.
+
+    The records (``tuning-pool.json``, ``tuning-heldout.json``, ``tuning-clean.json``,
+    ``tuning.json``) are read from the folder ``fig_dir``, or given parsed in
+    ``records`` (file name -> content or None); a missing one leaves its section out.
+    """
 
     def load(name):
-        f = Path(fig_dir) / name
-        return json.loads(f.read_text()) if f.is_file() else None
+        if records is not None:
+            return records.get(name)
+        f = Path(fig_dir) / name if fig_dir is not None else None
+        return json.loads(f.read_text()) if f is not None and f.is_file() else None
 
     pool, ev = load("tuning-pool.json"), load("tuning-heldout.json")
     clean, robust = load("tuning-clean.json"), load("tuning.json")
