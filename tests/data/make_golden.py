@@ -50,7 +50,8 @@ CASES: dict[str, tuple[str, list[str]]] = {
     "tuning": ("tuning", _TUNING),
     "bluerov2-alpha5": ("bluerov2-alpha5", _BLUEROV),
     "scaled-pool": ("pool-tuning", [*_POOL_TUNING, "sensing.kind=\"scaled_pool\"",
-                                    "sensing.noise_scale=2.0", "sensing.velocity_cutoff_hz=[1.0, 5.0]"]),
+                                    "sensing.noise_scale=2.0",
+                                    "sensing.velocity_cutoff_hz=[1.0, 5.0]"]),
 }  # fmt: skip
 
 
