@@ -7,6 +7,7 @@ import pytest
 
 from uvms.control import kinematics as kin
 from uvms.errors import ConfigError
+from uvms.framework import catalog
 from uvms.scenarios.loader import apply_overrides, build, builtin_text, parse_toml, run_setup
 from uvms.scenarios.loader import validate as validate_scenario
 
@@ -134,22 +135,28 @@ def test_plant_model_key_reproduces_the_legacy_paper_plant():
         validate_scenario(bad)
 
 
-@pytest.mark.parametrize("kind", ["dtde", "tdc", "tde", "pid", "ctc", "smc"])
+_N8 = 8
+#: gains for the 8-DOF ROV of this file, per catalogued controller kind
+ROV_GAINS_8 = {
+    "dtde": {"Mbar_prime": [5.0] * 6 + [0.5, 0.5], "K_P": [0.4] * _N8, "K_D": [2.0] * _N8},
+    "tdc": {"Mbar": [10, 10, 20, 0.3, 0.3, 0.4, 0.005, 0.005], "K_P": [4.0] * _N8,
+            "K_D": [4.0] * _N8},
+    "tde": {"Mbar": [10, 10, 20, 0.3, 0.3, 0.4, 0.005, 0.005], "K_P": [4.0] * _N8,
+            "K_D": [4.0] * _N8, "accel_cutoff_hz": [50.0] * _N8},
+    "pid": {"K_p": [200, 200, 200, 10, 10, 10, 5, 5], "K_i": [50, 50, 50, 5, 5, 5, 5, 5],
+            "K_d": [60, 60, 60, 2, 2, 2, 0.2, 0.2]},
+    "ctc": {"K_P": [4.0] * _N8, "K_D": [4.0] * _N8},
+    "smc": {"Lambda": [2.0] * _N8, "K": [20, 20, 40, 1, 1, 1, 0.02, 0.02],
+            "rho": [1.0] * _N8, "c": [10.0] * _N8},
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", catalog.kinds("controller"))
 def test_every_controller_runs_a_6dof_rov_with_an_arm(rov_file, kind):
-    n = 8
+    n = _N8
     T = 0.002
-    gains = {
-        "dtde": {"Mbar_prime": [5.0] * 6 + [0.5, 0.5], "K_P": [0.4] * n, "K_D": [2.0] * n},
-        "tdc": {"Mbar": [10, 10, 20, 0.3, 0.3, 0.4, 0.005, 0.005], "K_P": [4.0] * n,
-                "K_D": [4.0] * n},
-        "tde": {"Mbar": [10, 10, 20, 0.3, 0.3, 0.4, 0.005, 0.005], "K_P": [4.0] * n,
-                "K_D": [4.0] * n, "accel_cutoff_hz": [50.0] * n},
-        "pid": {"K_p": [200, 200, 200, 10, 10, 10, 5, 5], "K_i": [50, 50, 50, 5, 5, 5, 5, 5],
-                "K_d": [60, 60, 60, 2, 2, 2, 0.2, 0.2]},
-        "ctc": {"K_P": [4.0] * n, "K_D": [4.0] * n},
-        "smc": {"Lambda": [2.0] * n, "K": [20, 20, 40, 1, 1, 1, 0.02, 0.02],
-                "rho": [1.0] * n, "c": [10.0] * n},
-    }[kind]  # fmt: skip
+    assert kind in ROV_GAINS_8, f"give ROV_GAINS_8 gains for the catalogued kind {kind!r}"
+    gains = ROV_GAINS_8[kind]
     sc = validate_scenario(_scenario(rov_file, {"kind": kind, "T": T, **gains}))
     setup = build(sc)
     assert setup.plant.dof == n and setup.plant.vehicle_dofs == "6dof"

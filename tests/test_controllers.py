@@ -14,6 +14,7 @@ from uvms.control.smc import SMC
 from uvms.control.tdc import TDC
 from uvms.control.tde import TDE
 from uvms.errors import ConfigError
+from uvms.framework import catalog
 from uvms.scenarios.loader import build, load_scenario, run_setup, validate
 from uvms.scenarios.schema import controller_kinds
 
@@ -58,10 +59,10 @@ def _run(ctl, state, inputs):
     return np.array([ctl.step(state, *x) for x in inputs])
 
 
-@pytest.mark.parametrize("kind", sorted(TABLES))
+@pytest.mark.parametrize("kind", catalog.kinds("controller"))
 def test_conformance(kind, paper):
     """Shape, finiteness, reset reproducibility, no hidden or shared state."""
-    assert set(TABLES) <= set(controller_kinds())
+    assert kind in TABLES, f"give TABLES example gains for the catalogued kind {kind!r}"
     ctl = make(kind, paper)
     assert ctl.n == 9 and ctl.T == 1e-3
     rng = np.random.default_rng(1)

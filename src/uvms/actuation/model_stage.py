@@ -19,8 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.base import Actuation
 from ..errors import ConfigError
+from ..framework.specs import ActuationSpec
+from ..framework.stages import Actuation
+from .config import ActuationConfig
 from .thrusters import (
     BoundedLSQAllocator,
     PseudoInverseAllocator,
@@ -82,3 +84,46 @@ class ModelActuation(Actuation):
         tau_app[nvv:] = np.clip(tau_cmd[nvv:], -self.torque_limit, self.torque_limit)
         fb = tau_app.copy() if self.anti_windup else tau_cmd.copy()
         return tau_app, fb, (f, tau_cmd[:nvv] - tau_app[:nvv])
+
+
+def build(cfg, T: float, plant, controlled=None) -> ModelActuation:
+    """``[actuation] kind = "thrusters"``: the model file's thrusters and drives.
+
+    The thrusters must produce every controlled vehicle DOF independently:
+    the rows of B for those DOFs must have full rank.
+    """
+    if not plant.spec.thrusters:
+        raise ConfigError(
+            f"actuation.kind = 'thrusters': model {plant.spec.name!r} has no [[thrusters]]; add "
+            "them to the model file or use actuation.kind = 'direct'"
+        )
+    nvv = len(plant.vehicle_axes)
+    ctrl = np.ones(nvv, bool) if controlled is None else np.asarray(controlled, bool)[:nvv]
+    B = plant.thruster_matrix()[ctrl]
+    if B.shape[0] and np.linalg.matrix_rank(B) < B.shape[0]:
+        names = [plant.dof_names[i] for i in np.flatnonzero(ctrl)]
+        rank = np.linalg.matrix_rank(B)
+        bad = next(i for i in range(len(names))
+                   if np.linalg.matrix_rank(np.delete(B, i, axis=0)) == rank)  # fmt: skip
+        name = names[bad]
+        raise ConfigError(
+            f"actuation.kind = 'thrusters': the thrusters of {plant.spec.name!r} cannot produce "
+            f"controlled DOF {name} independently of {', '.join(n for n in names if n != name)} "
+            f"(rank {np.linalg.matrix_rank(B)} < {len(names)}); set controller.controlled false "
+            "for it, or add or re-orient [[thrusters]]"
+        )
+    given = cfg.model_fields_set
+    return ModelActuation(
+        plant, T, allocator=cfg.allocator, anti_windup=cfg.anti_windup,
+        f_max=cfg.thrust_max if "thrust_max" in given else None,
+        f_min=cfg.thrust_min if "thrust_min" in given else None,
+    )  # fmt: skip
+
+
+SPEC = ActuationSpec(
+    kind="thrusters",
+    config=ActuationConfig,
+    build=build,
+    summary="the model file's [[thrusters]] and [[drives]]",
+    needs_model=True,
+)

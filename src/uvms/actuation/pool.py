@@ -28,8 +28,15 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from ..control.base import Actuation
 from ..errors import ConfigError, ShapeError
+from ..framework.forms import ACT_POOL, plain_form
+from ..framework.specs import ActuationSpec
+from ..framework.stages import Actuation
+from ..model.files import read
+from .config import ActuationConfig
+from .filters import FirstOrderFilter
+from .motors import paper_joint_drives
+from .thrusters import BoundedLSQAllocator, PseudoInverseAllocator, thrusters_from_model
 
 
 @nb.njit(cache=True)
@@ -93,7 +100,7 @@ class PoolActuation(Actuation):
         ``with_failed(mask)``), e.g. :class:`~uvms.actuation.thrusters.PseudoInverseAllocator`.
     drives : :class:`~uvms.actuation.motors.JointDrives` (volts → torque).
     K_w : (9,) sign-compensator gains in controller units.
-    filt : optional :class:`~uvms.control.stages.FirstOrderFilter` over 9 channels.
+    filt : optional :class:`~uvms.actuation.filters.FirstOrderFilter` over 9 channels.
     anti_windup : feed back the realised command (True, Section III.D) or the
         unsaturated one (False).
     failure : optional ``(thruster_index, t_fail)``: that thruster is stuck at
@@ -163,8 +170,6 @@ class PoolActuation(Actuation):
                 or not hasattr(self.allocator, "B_pinv")
                 or (fa is not None and not hasattr(fa, "B_pinv"))):  # fmt: skip
             return None
-        from ..sim.compiled import ACT_POOL, plain_form
-
         return plain_form(ACT_POOL)
 
     def compiled_arrays(self, state):
@@ -244,3 +249,53 @@ class PoolActuation(Actuation):
         else:
             fb = x
         return tau_app, fb, (f, volts, cmd[:4] - wrench)
+
+
+def drives(cfg):
+    """The pool arm's Maxon drives, clamped to ±``joint_command_limit`` V."""
+    return paper_joint_drives(command_limit=cfg.joint_command_limit)
+
+
+def build(cfg, T: float, plant=None, controlled=None) -> PoolActuation:
+    """The Section III.D chain of an ``[actuation] kind = "pool"`` table (:class:`ActuationConfig`).
+
+    The pool vehicle's thruster geometry comes from its model file (Eq. 26 follows from it).
+    """
+    thrusters = thrusters_from_model(
+        read("paper-uvms")[0], f_max=cfg.thrust_max, f_min=cfg.thrust_min
+    )
+    cls = PseudoInverseAllocator if cfg.allocator == "pinv" else BoundedLSQAllocator
+    allocator = cls(thrusters)
+    if cfg.failure is not None and cfg.failure.thruster >= allocator.n_thrusters:
+        raise ConfigError(
+            f"actuation.failure.thruster = {cfg.failure.thruster}: the pool vehicle has "
+            f"thrusters 0..{allocator.n_thrusters - 1}"
+        )
+    filt = None
+    if cfg.filter_cutoff_hz > 0 and np.isfinite(cfg.filter_cutoff_hz):
+        filt = FirstOrderFilter(T, cfg.filter_cutoff_hz, 9)
+    failure = None if cfg.failure is None else (cfg.failure.thruster, cfg.failure.at)
+    return PoolActuation(
+        allocator,
+        drives(cfg),
+        cfg.K_w if cfg.K_w is not None else [0.0] * 9,
+        filt=filt,
+        anti_windup=cfg.anti_windup,
+        failure=failure,
+        T=T,
+        thruster_time_constant=cfg.thruster_time_constant,
+        deadband=cfg.thruster_deadband,
+    )
+
+
+SPEC = ActuationSpec(
+    kind="pool",
+    config=ActuationConfig,
+    build=build,
+    summary="the pool vehicle's chain (Section III.D, V.A): filter, sign compensator, "
+    "six thrusters, volt drives",
+    drives=drives,
+    compiled_code=ACT_POOL,
+    joint_volts=True,
+    paper_plant_only=True,
+)

@@ -135,11 +135,10 @@ def _validate_for(schema, table, scenario, tok, source):
     """The controller table validated against the scenario plant's DOFs."""
     from pydantic import ValidationError
 
-    from ..scenarios.loader import plant_dofs
+    from ..scenarios.loader import validation_context
 
     try:
-        with plant_dofs(scenario.plant):
-            return schema.model_validate(table)
+        return schema.model_validate(table, context=validation_context(scenario.plant))
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])

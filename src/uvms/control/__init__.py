@@ -1,22 +1,12 @@
-"""Controllers behind one small interface (:class:`~uvms.control.base.Controller`).
+"""Controllers behind one small interface (:class:`~uvms.framework.stages.Controller`).
 
-Importing this package registers the shipped controllers with the scenario
-schema; each controller module registers itself.
+One module per law: its kernel, its class, its ``Config`` and its ``SPEC``
+(:class:`~uvms.framework.specs.ControllerSpec`). The catalogue
+(:mod:`uvms.framework.catalog`) names them; a module is imported when its kind is
+built, so importing this package loads only the paper's DTDE.
 """
 
 from .base import Actuation, Controller, DirectActuation
-from .dtde import DTDE
+from .dtde import DTDE, DTDEConfig
 
-__all__ = ["Controller", "Actuation", "DirectActuation", "DTDE"]
-
-
-def _register():
-    import importlib
-    import pkgutil
-
-    for mod in pkgutil.iter_modules(__path__):
-        if mod.name not in ("base",):
-            importlib.import_module(f"{__name__}.{mod.name}")
-
-
-_register()
+__all__ = ["Controller", "Actuation", "DirectActuation", "DTDE", "DTDEConfig"]

@@ -30,13 +30,14 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
-from ..model import kernels
+from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
+from ..framework.specs import ControllerSpec, TuningSpace
+from ..model import kernels, paper_from_params
 from ..model.params import UVMSParams
 from ..model.plant import UVMS
-from ..scenarios.schema import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains
 from .base import Controller
 from .dtde import _diag
-from .tdc import check_T, controlled_mask, desired_acceleration, nine
+from .tdc import check_T, controlled_mask, desired_acceleration
 
 __all__ = ["CTC", "CTCConfig", "CTCState", "ModelErrorConfig", "ctc_law", "model_with_error"]
 
@@ -67,8 +68,6 @@ def model_with_error(
         is the plant's (see :meth:`uvms.model.UVMS.with_model_error`).
     """
     if isinstance(plant, UVMSParams):
-        from ..model import paper_from_params
-
         plant = paper_from_params(plant)
     return plant.with_model_error(added_mass=added_mass, damping=damping, link_mass=link_mass)
 
@@ -181,7 +180,7 @@ class CTCConfig(Strict):
     model_error: ModelErrorConfig = ModelErrorConfig()
     controlled: Mask | None = None
 
-    _n = nine("K_P", "K_D", "controlled")
+    _n = per_dof("K_P", "K_D", "controlled")
     _gains = nonnegative_gains("K_P", "K_D")
 
 
@@ -191,10 +190,22 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> CTC:
                n=plant.dof)  # fmt: skip
 
 
-def _register():
-    from ..scenarios.schema import register_controller
+def tuning_table(th, m, T) -> dict:
+    """θ = (ω, ζ) per DOF: K_P = ω², K_D = 2ζω."""
+    w, z = th[:, 0], th[:, 1]
+    return dict(kind="ctc", T=T, K_P=(w**2).tolist(), K_D=(2 * z * w).tolist())
 
-    register_controller("ctc", CTCConfig, _build)
 
-
-_register()
+SPEC = ControllerSpec(
+    kind="ctc",
+    config=CTCConfig,
+    build=_build,
+    summary="computed-torque control on the plant model (with model_error)",
+    uses_model=True,
+    units={"K_P": "1/s²", "K_D": "1/s"},
+    tuning=TuningSpace(
+        names=("omega", "zeta"), lo=(0.3, 0.3), hi=(1e3, 3.0), to_table=tuning_table,
+        doc="K_P = ω², K_D = 2ζω (perfect model while tuning)",
+        pool_lo=(0.1, 0.01), pool_hi=(1e3, 10.0), param_of={"omega": "K_P", "zeta": "K_D"},
+    ),
+)  # fmt: skip

@@ -32,11 +32,15 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Literal
 
 import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError, ShapeError, StabilityConditionError
+from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
+from ..framework.forms import CTRL_DTDE, dtde_form, state_array
+from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .kinematics import jinv_apply, zeta_dot_v
 
@@ -206,15 +210,11 @@ class DTDE(Controller):
         """Eq. (11) for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not DTDE.step:
             return None
-        from ..sim.compiled import dtde_form
-
         return dtde_form(self._vt, self._pred, self.controlled, self.T, self.Mbar_prime,
                          self.K_P, self.K_D)  # fmt: skip
 
     def compiled_state(self, state):
         """DTDE keeps no state."""
-        from ..sim.compiled import state_array
-
         return state_array()
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
@@ -251,10 +251,57 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> DTDE
     )
 
 
-def _register():
-    from ..scenarios.schema import DTDEConfig, register_controller
+class DTDEConfig(Strict):
+    """``[controller] kind = "dtde"``: Eq. (11). Gains are per DOF, in ``plant.dof_names`` order.
 
-    register_controller("dtde", DTDEConfig, _build)
+    ``Mbar_prime`` (M̄' = M̄/T) in kg/s, kg·m²/s (V·s/rad on volt-driven joints),
+    ``K_P`` in 1/s, ``K_D`` dimensionless.
+    """
+
+    kind: Literal["dtde"] = "dtde"
+    T: PosFloat
+    Mbar_prime: list[FiniteFloat]
+    K_P: list[FiniteFloat]
+    K_D: list[FiniteFloat]
+    controlled: Mask | None = None
+    jinv_prediction: Literal["euler", "reference", "current"] = "euler"
+
+    _n = per_dof("Mbar_prime", "K_P", "K_D", "controlled")
+    _gains = nonnegative_gains("Mbar_prime", "K_P", "K_D")
 
 
-_register()
+def tuning_table(th, m, T) -> dict:
+    """The table of one tuning point: θ = (M̄/m, K_P, K_D) per DOF, M̄' = (M̄/m)·m/T."""
+    return dict(kind="dtde", T=T, Mbar_prime=(th[:, 0] * m / T).tolist(), K_P=th[:, 1].tolist(),
+                K_D=th[:, 2].tolist())  # fmt: skip
+
+
+def scalar_step(Mbar, K_P, K_D, T):
+    """Eq. (11) on one DOF with J = 1; memory ``c = (τ(k−1),)``."""
+    Mp = Mbar / T
+
+    def step(c, x, v, xd, vd, ad):
+        tau = c[0] + Mp * (vd + K_D * (vd - v) + K_P * (xd - x) - v)
+        return tau, (tau,)
+
+    return step
+
+
+SPEC = ControllerSpec(
+    kind="dtde",
+    config=DTDEConfig,
+    build=_build,
+    summary="the paper's discrete time-delay estimation law, Eq. (11)",
+    compiled_code=CTRL_DTDE,
+    baseline=False,
+    units={"Mbar_prime": "kg/s, kg m²/s (M' = M/T)", "K_P": "1/s", "K_D": "-"},
+    force_unit_keys=("Mbar_prime",),
+    tuning=TuningSpace(
+        names=("Mbar/m", "K_P", "K_D"), lo=(1e-6, 1e-3, 1e-3), hi=(2.0, 1e2, 1e1),
+        to_table=tuning_table, doc="M̄' = (M̄/m)·m/T, K_P (1/s), K_D (–)",
+        pool_lo=(1e-9, 1e-3, 1e-3), pool_hi=(2.0, 1e3, 1e3),
+        param_of={"Mbar/m": "Mbar_prime", "K_P": "K_P", "K_D": "K_D"},
+    ),
+    linear=LinearSpec(state_names=("x", "v", "tau_prev"), law_kw=(), gain_units=("1/s", "–"),
+                      scalar_step=scalar_step),
+)  # fmt: skip

@@ -31,11 +31,13 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
-from ..scenarios.schema import Mask, NonNegFloat, PosFloat, PosFloatOrInf, Strict
+from ..framework.config import Mask, NonNegFloat, PosFloat, PosFloatOrInf, Strict, per_dof
+from ..framework.forms import CTRL_PID, law_form, state_array
+from ..framework.specs import ControllerSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
 from .kinematics import jinvT_apply, jT_apply, zeta_dot_v
-from .tdc import check_T, controlled_mask, nine
+from .tdc import check_T, controlled_mask
 
 __all__ = ["PID", "PIDConfig", "PIDState", "pid_law"]
 
@@ -143,15 +145,11 @@ class PID(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not PID.step:
             return None
-        from ..sim.compiled import CTRL_PID, law_form
-
         return law_form(CTRL_PID, self._vt, 0, self.controlled, self.T, self.K_p, self.K_i,
                         self.K_d, self._kaw, self.integral_limit)  # fmt: skip
 
     def compiled_state(self, state):
         """I(k−1) and τ_c(k−1), as :meth:`reset` gave them."""
-        from ..sim.compiled import state_array
-
         return state_array(state.integral, state.tau_c)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
@@ -175,7 +173,7 @@ class PIDConfig(Strict):
     integral_limit: list[PosFloatOrInf] | None = None
     controlled: Mask | None = None
 
-    _n = nine("K_p", "K_i", "K_d", "tracking_time", "integral_limit", "controlled")
+    _n = per_dof("K_p", "K_i", "K_d", "tracking_time", "integral_limit", "controlled")
 
 
 def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> PID:
@@ -187,10 +185,26 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> PID:
     )  # fmt: skip
 
 
-def _register():
-    from ..scenarios.schema import register_controller
+def tuning_table(th, m, T) -> dict:
+    """θ = (κ, ω, β) per DOF: K_d = 3κmω, K_p = 3κmω², K_i = βκmω³."""
+    k, w, b = th[:, 0] * m, th[:, 1], th[:, 2]
+    return dict(kind="pid", T=T, K_p=(3 * k * w**2).tolist(), K_i=(b * k * w**3).tolist(),
+                K_d=(3 * k * w).tolist())  # fmt: skip
 
-    register_controller("pid", PIDConfig, _build)
 
-
-_register()
+SPEC = ControllerSpec(
+    kind="pid",
+    config=PIDConfig,
+    build=_build,
+    summary="per-DOF PID with anti-windup (tracking back-calculation)",
+    compiled_code=CTRL_PID,
+    units={"K_p": "N/m, N m/rad", "K_i": "N/(m s), N m/(rad s)", "K_d": "N s/m, N m s/rad"},
+    force_unit_keys=("K_p", "K_i", "K_d", "integral_limit"),
+    tuning=TuningSpace(
+        names=("kappa", "omega", "beta"), lo=(1e-2, 0.3, 1e-2), hi=(1e2, 1e3, 1e1),
+        to_table=tuning_table,
+        doc="K_d = 3κmω, K_p = 3κmω², K_i = βκmω³ (κ = β = 1: triple pole at −ω on m)",
+        pool_lo=(1e-5, 0.1, 1e-3), pool_hi=(1e2, 1e3, 1e1),
+        param_of={"kappa": "K_p", "omega": "K_d", "beta": "K_i"},
+    ),
+)  # fmt: skip

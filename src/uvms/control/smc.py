@@ -29,13 +29,14 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
+from ..framework.config import Mask, NonNegFloat, PosFloat, Strict, per_dof
+from ..framework.specs import ControllerSpec, TuningSpace
 from ..model.plant import UVMS
-from ..scenarios.schema import Mask, NonNegFloat, PosFloat, Strict
 from .base import Controller
 from .ctc import ModelErrorConfig, _inv_gain, model_inverse_dynamics, model_with_error
 from .dtde import _diag
 from .kinematics import jT_apply, zeta_dot_v
-from .tdc import check_T, controlled_mask, desired_acceleration, nine
+from .tdc import check_T, controlled_mask, desired_acceleration
 
 __all__ = ["SMC", "SMCConfig", "SMCState", "smc_law"]
 
@@ -126,7 +127,7 @@ class SMCConfig(Strict):
     model_error: ModelErrorConfig = ModelErrorConfig()
     controlled: Mask | None = None
 
-    _n = nine("Lambda", "K", "rho", "c", "controlled")
+    _n = per_dof("Lambda", "K", "rho", "c", "controlled")
 
 
 def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> SMC:
@@ -137,10 +138,23 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> SMC:
     )  # fmt: skip
 
 
-def _register():
-    from ..scenarios.schema import register_controller
+def tuning_table(th, m, T) -> dict:
+    """θ = (Λ, K/m, ρ/m, c) per DOF."""
+    return dict(kind="smc", T=T, Lambda=th[:, 0].tolist(), K=(th[:, 1] * m).tolist(),
+                rho=(th[:, 2] * m).tolist(), c=th[:, 3].tolist())  # fmt: skip
 
-    register_controller("smc", SMCConfig, _build)
 
-
-_register()
+SPEC = ControllerSpec(
+    kind="smc",
+    config=SMCConfig,
+    build=_build,
+    summary="sliding-mode control on the plant model (with model_error)",
+    uses_model=True,
+    units={"Lambda": "1/s", "K": "N s/m, N m s/rad", "rho": "N, N m", "c": "s/m, s/rad"},
+    tuning=TuningSpace(
+        names=("Lambda", "K/m", "rho/m", "c"), lo=(0.1, 0.1, 1e-3, 1.0), hi=(1e3, 1e3, 1e2, 1e4),
+        to_table=tuning_table, doc="Λ (1/s), K = (K/m)·m, ρ = (ρ/m)·m, boundary-layer slope c",
+        command_units=False, pool_lo=(0.01, 0.01, 1e-5, 0.1), pool_hi=(1e3, 1e3, 1e2, 1e4),
+        param_of={"Lambda": "Lambda", "K/m": "K", "rho/m": "rho", "c": "c"},
+    ),
+)  # fmt: skip

@@ -36,10 +36,11 @@ from typing import Literal
 
 import numba as nb
 import numpy as np
-from pydantic import field_validator
 
 from ..errors import PhysicsError, ShapeError
-from ..scenarios.schema import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains
+from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
+from ..framework.forms import CTRL_TDC, law_form, state_array
+from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
 from .kinematics import jdot_xi, jinv_apply, zeta_dot_v
@@ -168,15 +169,11 @@ class TDC(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not TDC.step:
             return None
-        from ..sim.compiled import CTRL_TDC, law_form
-
         return law_form(CTRL_TDC, self._vt, 0, self.controlled, self.T, self.Mbar, self.K_P,
                         self.K_D)  # fmt: skip
 
     def compiled_state(self, state):
         """ξ(k−1), as :meth:`reset` gave it."""
-        from ..sim.compiled import state_array
-
         return state_array(state.xi_prev)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
@@ -186,20 +183,6 @@ class TDC(Controller):
             zeta, xi, ref, tau_prev, state.xi_prev, out,
         )  # fmt: skip
         return out
-
-
-def nine(*names):
-    """A pydantic validator: each named list has one entry per DOF of the plant
-    (9 for the paper's UVMS; see :data:`uvms.scenarios.schema.PLANT_DOFS`)."""
-    from ..scenarios.schema import dof_count
-
-    def check(v):
-        n = dof_count()
-        if v is not None and len(v) != n:
-            raise ValueError(f"must have exactly {n} entries (one per DOF), got {len(v)}")
-        return v
-
-    return field_validator(*names)(check)
 
 
 class TDCConfig(Strict):
@@ -215,7 +198,7 @@ class TDCConfig(Strict):
     K_D: list[FiniteFloat]
     controlled: Mask | None = None
 
-    _n = nine("Mbar", "K_P", "K_D", "controlled")
+    _n = per_dof("Mbar", "K_P", "K_D", "controlled")
     _gains = nonnegative_gains("Mbar", "K_P", "K_D")
 
 
@@ -225,10 +208,38 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> TDC:
                vehicle_dofs=plant.vehicle_dofs)  # fmt: skip
 
 
-def _register():
-    from ..scenarios.schema import register_controller
+def tuning_table(th, m, T) -> dict:
+    """θ = (M̄/m, ω) per DOF: M̄ = (M̄/m)·m, K_P = ω², K_D = 2ω."""
+    w = th[:, 1]
+    return dict(kind="tdc", T=T, Mbar=(th[:, 0] * m).tolist(), K_P=(w**2).tolist(),
+                K_D=(2 * w).tolist())  # fmt: skip
 
-    register_controller("tdc", TDCConfig, _build)
+
+def scalar_step(Mbar, K_P, K_D, T):
+    """The TDC law on one DOF with J = 1; memory ``c = (τ(k−1), v(k−1))``."""
+
+    def step(c, x, v, xd, vd, ad):
+        tau_prev, v_prev = c
+        a_meas = (v - v_prev) / T
+        tau = tau_prev + Mbar * (ad + K_D * (vd - v) + K_P * (xd - x) - a_meas)
+        return tau, (tau, v)
+
+    return step
 
 
-_register()
+SPEC = ControllerSpec(
+    kind="tdc",
+    config=TDCConfig,
+    build=_build,
+    summary="classical time-delay control, acceleration form",
+    compiled_code=CTRL_TDC,
+    units={"Mbar": "kg, kg m²", "K_P": "1/s²", "K_D": "1/s"},
+    force_unit_keys=("Mbar",),
+    tuning=TuningSpace(
+        names=("Mbar/m", "omega"), lo=(1e-5, 0.3), hi=(2.0, 1e3), to_table=tuning_table,
+        doc="M̄ = (M̄/m)·m, K_P = ω², K_D = 2ω (critically damped error)",
+        pool_lo=(1e-8, 0.1), pool_hi=(2.0, 1e3), param_of={"Mbar/m": "Mbar", "omega": "K_P"},
+    ),
+    linear=LinearSpec(state_names=("x", "v", "tau_prev", "v_prev"), law_kw=(),
+                      gain_units=("1/s²", "1/s"), scalar_step=scalar_step),
+)  # fmt: skip

@@ -33,6 +33,7 @@ K_P 1/s², K_D 1/s, f_c Hz.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -40,10 +41,21 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
-from ..scenarios.schema import FiniteFloat, Mask, PosFloat, PosFloatOrInf, Strict, nonnegative_gains
+from ..framework.config import (
+    FiniteFloat,
+    Mask,
+    PosFloat,
+    PosFloatOrInf,
+    Strict,
+    nonnegative_gains,
+    per_dof,
+)
+from ..framework.forms import CTRL_TDE, law_form, state_array
+from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
-from .tdc import check_T, controlled_mask, desired_acceleration, nine, state_vector
+from .tdc import check_T, controlled_mask, desired_acceleration, state_vector
+from .tdc import tuning_table as tdc_tuning_table
 
 __all__ = ["TDE", "TDEConfig", "TDEState", "tde_law"]
 
@@ -110,15 +122,11 @@ class TDE(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not TDE.step:
             return None
-        from ..sim.compiled import CTRL_TDE, law_form
-
         return law_form(CTRL_TDE, self._vt, 0, self.controlled, self.T, self.Mbar, self.K_P,
                         self.K_D, self.alpha)  # fmt: skip
 
     def compiled_state(self, state):
         """ξ(k−1) and â(k−1), as :meth:`reset` gave them."""
-        from ..sim.compiled import state_array
-
         return state_array(state.xi_prev, state.a_hat)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
@@ -141,7 +149,7 @@ class TDEConfig(Strict):
     accel_cutoff_hz: list[PosFloatOrInf]
     controlled: Mask | None = None
 
-    _n = nine("Mbar", "K_P", "K_D", "accel_cutoff_hz", "controlled")
+    _n = per_dof("Mbar", "K_P", "K_D", "accel_cutoff_hz", "controlled")
     _gains = nonnegative_gains("Mbar", "K_P", "K_D")
 
 
@@ -151,10 +159,40 @@ def _build(cfg, plant, reference, strict: bool = False, input_gain=None) -> TDE:
                n=plant.dof, vehicle_dofs=plant.vehicle_dofs)  # fmt: skip
 
 
-def _register():
-    from ..scenarios.schema import register_controller
+def tuning_table(th, m, T) -> dict:
+    """As tdc's, plus θ[:, 2] = the acceleration filter cutoff f_c, Hz."""
+    d = tdc_tuning_table(th, m, T)
+    d.update(kind="tde", accel_cutoff_hz=th[:, 2].tolist())
+    return d
 
-    register_controller("tde", TDEConfig, _build)
+
+def scalar_step(Mbar, K_P, K_D, T, f_c):
+    """The TDE law on one DOF with J = 1; memory ``c = (τ(k−1), v(k−1), â(k−1))``."""
+    alpha = math.exp(-2.0 * math.pi * float(f_c) * T)
+
+    def step(c, x, v, xd, vd, ad):
+        tau_prev, v_prev, a_prev = c
+        a_hat = alpha * a_prev + (1.0 - alpha) * (v - v_prev) / T
+        tau = tau_prev + Mbar * (ad + K_D * (vd - v) + K_P * (xd - x) - a_hat)
+        return tau, (tau, v, a_hat)
+
+    return step
 
 
-_register()
+SPEC = ControllerSpec(
+    kind="tde",
+    config=TDEConfig,
+    build=_build,
+    summary="time-delay control with a filtered acceleration estimate",
+    compiled_code=CTRL_TDE,
+    units={"Mbar": "kg, kg m²", "K_P": "1/s²", "K_D": "1/s", "accel_cutoff_hz": "Hz"},
+    force_unit_keys=("Mbar",),
+    tuning=TuningSpace(
+        names=("Mbar/m", "omega", "f_c"), lo=(1e-5, 0.3, 0.5), hi=(2.0, 1e3, 500.0),
+        to_table=tuning_table, doc="as tdc, plus the acceleration filter cutoff f_c (Hz)",
+        pool_lo=(1e-8, 0.1, 0.1), pool_hi=(2.0, 1e3, 1e3),
+        param_of={"Mbar/m": "Mbar", "omega": "K_P", "f_c": "accel_cutoff_hz"},
+    ),
+    linear=LinearSpec(state_names=("x", "v", "tau_prev", "v_prev", "a_hat_prev"),
+                      law_kw=("f_c",), gain_units=("1/s²", "1/s"), scalar_step=scalar_step),
+)  # fmt: skip

@@ -11,7 +11,6 @@ import difflib
 import json
 import re
 import tomllib
-from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -21,10 +20,12 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from ..errors import ConfigError, UnknownScenarioError
+from ..framework import catalog
+from ..framework.config import dof_context
 from ..model import paper_from_params
 from ..model.params import DOF_NAMES, ArmParams, UVMSParams, VehicleParams
 from ..model.plant import UVMS
-from .schema import PLANT_DOFS, Scenario, controller_kinds, sensing_schema
+from .schema import Scenario, sensing_schema
 
 _BUILTIN = "uvms.scenarios.builtin"
 
@@ -98,7 +99,7 @@ def _format_validation(err: ValidationError, data: dict, root: type[BaseModel]) 
             for p in loc[:-1]:
                 if model is Scenario and p == "controller":
                     kind = data.get("controller", {}).get("kind")
-                    model = controller_kinds().get(kind, (None,))[0]
+                    model = catalog.controller(kind).config if kind in catalog.CONTROLLERS else None
                 elif model is Scenario and p == "sensing":
                     model = sensing_schema(data.get("sensing"))
                 else:
@@ -234,22 +235,19 @@ def validate(data: dict, source: str = "<scenario>") -> Scenario:
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a scenario must be a table, got {type(data).__name__}")
     plant_data = data.get("plant", {})
-    token = None
+    context = None
     if isinstance(plant_data, dict) and plant_data.get("model") is not None:
         try:
             plant = _model_plant(plant_data["model"], _model_overrides(plant_data))
         except ConfigError as exc:
             raise ConfigError(f"{source}: plant.model: {exc}") from None
-        token = PLANT_DOFS.set((plant.dof, tuple(plant.dof_names)))
+        context = dof_context(plant.dof, plant.dof_names)
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context=context)
     except ValidationError as exc:
         raise ConfigError(f"{source}: {_format_validation(exc, data, Scenario)}") from None
     except (TypeError, ValueError) as exc:
         raise ConfigError(f"{source}: {exc}") from None
-    finally:
-        if token is not None:
-            PLANT_DOFS.reset(token)
 
 
 _OPTION_KEYS = ("hydrodynamics", "restoring", "current")
@@ -267,22 +265,19 @@ def _model_overrides(plant_data: dict) -> dict:
 _PLANTS: dict = {}
 
 
-@contextmanager
-def plant_dofs(plant_cfg):
-    """Within this block, per-DOF lists validate against ``plant_cfg``'s plant (a
-    :class:`~uvms.scenarios.schema.PlantConfig`); the paper's nine DOFs without a model."""
-    token = None
-    if getattr(plant_cfg, "model", None) is not None:
-        over = dict(plant_cfg.model_overrides)
-        over.update(hydrodynamics=plant_cfg.hydrodynamics, restoring=plant_cfg.restoring,
-                    current=plant_cfg.current)  # fmt: skip
-        plant = _model_plant(plant_cfg.model, over)
-        token = PLANT_DOFS.set((plant.dof, tuple(plant.dof_names)))
-    try:
-        yield
-    finally:
-        if token is not None:
-            PLANT_DOFS.reset(token)
+def validation_context(plant_cfg) -> dict | None:
+    """The validation context (per-DOF lengths, DOF names) for ``plant_cfg``'s plant.
+
+    ``plant_cfg`` is a :class:`~uvms.scenarios.schema.PlantConfig`; None (the paper's nine
+    DOFs) without a model: ``Config.model_validate(table, context=validation_context(p))``.
+    """
+    if getattr(plant_cfg, "model", None) is None:
+        return None
+    over = dict(plant_cfg.model_overrides)
+    over.update(hydrodynamics=plant_cfg.hydrodynamics, restoring=plant_cfg.restoring,
+                current=plant_cfg.current)  # fmt: skip
+    plant = _model_plant(plant_cfg.model, over)
+    return dof_context(plant.dof, plant.dof_names)
 
 
 def _model_plant(model: str, overrides: dict):
@@ -426,129 +421,18 @@ def build_disturbance(cfg, n: int = 9):
 
 
 def build_actuation(cfg, T: float):
-    """(actuation stage or None, drives or None) from ``[actuation]``."""
-    if cfg.kind in ("direct", "thrusters"):  # thrusters: built with the plant, see build()
-        return None, None
-    from ..actuation.motors import paper_joint_drives
-    from ..actuation.pool import PoolActuation
-    from ..actuation.thrusters import (
-        BoundedLSQAllocator,
-        PseudoInverseAllocator,
-        thrusters_from_model,
-    )
-    from ..control.stages import FirstOrderFilter
-    from ..model.files import read
-
-    # the pool vehicle's geometry comes from its model file (Eq. 26 follows from it)
-    thrusters = thrusters_from_model(
-        read("paper-uvms")[0], f_max=cfg.thrust_max, f_min=cfg.thrust_min
-    )
-    cls = PseudoInverseAllocator if cfg.allocator == "pinv" else BoundedLSQAllocator
-    allocator = cls(thrusters)
-    if cfg.failure is not None and cfg.failure.thruster >= allocator.n_thrusters:
-        raise ConfigError(
-            f"actuation.failure.thruster = {cfg.failure.thruster}: the pool vehicle has "
-            f"thrusters 0..{allocator.n_thrusters - 1}"
-        )
-    drives = paper_joint_drives(command_limit=cfg.joint_command_limit)
-    filt = None
-    if cfg.filter_cutoff_hz > 0 and np.isfinite(cfg.filter_cutoff_hz):
-        filt = FirstOrderFilter(T, cfg.filter_cutoff_hz, 9)
-    failure = None if cfg.failure is None else (cfg.failure.thruster, cfg.failure.at)
-    act = PoolActuation(
-        allocator,
-        drives,
-        cfg.K_w if cfg.K_w is not None else [0.0] * 9,
-        filt=filt,
-        anti_windup=cfg.anti_windup,
-        failure=failure,
-        T=T,
-        thruster_time_constant=cfg.thruster_time_constant,
-        deadband=cfg.thruster_deadband,
-    )
-    return act, drives
+    """(actuation stage or None, drives or None) from ``[actuation]``, for stages that
+    need no plant (a ``needs_model`` kind is built in :func:`build`, with the plant)."""
+    spec = catalog.actuation(cfg.kind)
+    drives = spec.drives(cfg) if spec.drives is not None else None
+    if spec.needs_model:
+        return None, drives
+    return spec.build(cfg, T), drives
 
 
 def build_sensing(cfg, T: float, plant: UVMS | None = None):
     """The sensing stage of ``[sensing]`` (None: perfect) for ``plant`` (default: the paper's)."""
-    if cfg.kind == "perfect":
-        return None
-    if cfg.kind == "rov":
-        from ..sensing.rov import build_rov_sensing
-
-        n, vdofs = (9, "4dof") if plant is None else (plant.dof, plant.vehicle_dofs)
-        try:
-            return build_rov_sensing(cfg, T, n, vdofs)
-        except ConfigError as exc:
-            raise ConfigError(f"sensing: {exc}") from None
-    if cfg.kind == "scaled_pool":
-        from ..sensing.scaled import DEFAULT_VELOCITY_CUTOFF_HZ, ScaledPoolSensing
-
-        cut = cfg.velocity_cutoff_hz
-        if cut is None:
-            cut = DEFAULT_VELOCITY_CUTOFF_HZ
-        if len(cut) == 2:
-            cut = [cut[0]] * 4 + [cut[1]] * 5
-        elif len(cut) == 7:
-            cut = [cut[0], cut[0], *cut]
-        return ScaledPoolSensing(
-            T,
-            cfg.noise_scale,
-            velocity_cutoff_hz=cut,
-            depth_accuracy=cfg.depth_accuracy,
-            compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
-            encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
-        )
-    from ..sensing.pool import PoolSensing
-    from ..sensing.sensors import FilteredDifference, PoolSensors
-
-    sensors = PoolSensors(
-        T,
-        depth_accuracy=cfg.depth_accuracy,
-        compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
-        encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
-        noise_scale=cfg.noise_scale,
-        depth_rate_hz=cfg.depth_rate_hz,
-        compass_rate_hz=cfg.compass_rate_hz,
-    )
-    velocity = FilteredDifference(T, cutoff_hz=np.asarray(cfg.velocity_cutoff_hz), n=7)
-    return PoolSensing(sensors, velocity, dropout_rate=cfg.dropout_rate)
-
-
-def _model_actuation(cfg, plant, T: float, controlled=None):
-    """``[actuation] kind = "thrusters"``: the model file's thrusters and drives.
-
-    The thrusters must produce every controlled vehicle DOF independently:
-    the rows of B for those DOFs must have full rank.
-    """
-    from ..actuation.model_stage import ModelActuation
-
-    if not plant.spec.thrusters:
-        raise ConfigError(
-            f"actuation.kind = 'thrusters': model {plant.spec.name!r} has no [[thrusters]]; add "
-            "them to the model file or use actuation.kind = 'direct'"
-        )
-    nvv = len(plant.vehicle_axes)
-    ctrl = np.ones(nvv, bool) if controlled is None else np.asarray(controlled, bool)[:nvv]
-    B = plant.thruster_matrix()[ctrl]
-    if B.shape[0] and np.linalg.matrix_rank(B) < B.shape[0]:
-        names = [plant.dof_names[i] for i in np.flatnonzero(ctrl)]
-        rank = np.linalg.matrix_rank(B)
-        bad = next(i for i in range(len(names))
-                   if np.linalg.matrix_rank(np.delete(B, i, axis=0)) == rank)  # fmt: skip
-        name = names[bad]
-        raise ConfigError(
-            f"actuation.kind = 'thrusters': the thrusters of {plant.spec.name!r} cannot produce "
-            f"controlled DOF {name} independently of {', '.join(n for n in names if n != name)} "
-            f"(rank {np.linalg.matrix_rank(B)} < {len(names)}); set controller.controlled false "
-            "for it, or add or re-orient [[thrusters]]"
-        )
-    given = cfg.model_fields_set
-    return ModelActuation(
-        plant, T, allocator=cfg.allocator, anti_windup=cfg.anti_windup,
-        f_max=cfg.thrust_max if "thrust_max" in given else None,
-        f_min=cfg.thrust_min if "thrust_min" in given else None,
-    )  # fmt: skip
+    return catalog.sensing(cfg.kind).build(cfg, T, plant)
 
 
 def _with_drives(plant_cfg, drives):
@@ -582,29 +466,30 @@ def build(scenario: Scenario, *, strict: bool = False) -> RunSetup:
     plant_cfg = scenario.plant
     if drives is not None and scenario.actuation.add_drive_to_plant:
         plant_cfg = _with_drives(plant_cfg, drives)
-    if plant_cfg.model is not None and scenario.actuation.kind == "pool":
+    act_spec = catalog.actuation(scenario.actuation.kind)
+    if plant_cfg.model is not None and act_spec.paper_plant_only:
         raise ConfigError(
-            "actuation.kind = 'pool' is the paper's pool vehicle chain; with plant.model use "
-            "actuation.kind = 'direct'"
+            f"actuation.kind = {act_spec.kind!r} is the paper's pool vehicle chain; with "
+            "plant.model use actuation.kind = 'direct'"
         )
-    if plant_cfg.model is not None and scenario.sensing.kind == "pool":
+    if plant_cfg.model is not None and catalog.sensing(scenario.sensing.kind).paper_plant_only:
         raise ConfigError(
-            "sensing.kind = 'pool' measures the paper's nine DOFs; with plant.model use "
-            "sensing.kind = 'perfect' or 'rov'"
+            f"sensing.kind = {scenario.sensing.kind!r} measures the paper's nine DOFs; with "
+            "plant.model use sensing.kind = 'perfect' or 'rov'"
         )
     plant = build_plant(plant_cfg)
     for msg in plausibility_warnings(scenario, list(plant.dof_names)):
         warnings.warn(msg, UserWarning, stacklevel=2)
-    if scenario.actuation.kind == "thrusters":
+    if act_spec.needs_model:
         ctrl = getattr(scenario.controller, "controlled", None)
-        actuation = _model_actuation(scenario.actuation, plant, T, ctrl)
+        actuation = act_spec.build(scenario.actuation, T, plant, ctrl)
     reference = build_reference(scenario.trajectory, plant)
     kind = scenario.controller.kind
     extra = {}
     if drives is not None:
         # joint commands are volts: the controller sees M_ii / (N·m per V)
         extra["input_gain"] = np.concatenate([np.ones(4), drives.stall_torque_per_volt])
-    controller = controller_kinds()[kind][1](
+    controller = catalog.controller(kind).build(
         scenario.controller, plant, reference, strict=strict, **extra
     )
     sim = scenario.simulation

@@ -3,21 +3,20 @@
 A scenario file (TOML) has the tables ``[plant]``, ``[controller]``,
 ``[trajectory]``, ``[disturbance]``, ``[simulation]`` and ``[analysis]``,
 plus optional ``[actuation]``, ``[sensing]`` and ``[output]``. Unknown keys are errors.
-Controllers register their own schema by ``kind`` (see
-:func:`register_controller`), so a new controller is a new file.
+Each stage kind brings its own table schema (its ``SPEC.config``), found through
+the catalogue (:mod:`uvms.framework.catalog`) by ``kind``. Per-DOF lists are checked
+against the plant passed in the validation context
+(:func:`uvms.framework.config.dof_context`); without one, the paper's nine DOFs.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from contextvars import ContextVar
 from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     StrictBool,
     StrictInt,
@@ -26,83 +25,37 @@ from pydantic import (
     model_validator,
 )
 
+from ..actuation.config import ActuationConfig, FailureConfig
+from ..framework import catalog
+from ..framework.config import (
+    GAIN_REASONS,
+    FiniteFloat,
+    Fraction,
+    Mask,
+    NonNegFloat,
+    PosFloat,
+    PosFloatOrInf,
+    Strict,
+    dof_context,
+    nonnegative_gains,
+    per_dof,
+    plant_dofs,
+)
 from ..model.params import DOF_NAMES, GRAVITY, ArmParams, UVMSParams, VehicleParams
-from ..sensing.sensors import POOL_VELOCITY_CUTOFF_HZ
+from ..sensing.config import SensingConfig
 
-# strict: a TOML integer is a valid float, a boolean or a string is not
-FiniteFloat = Annotated[float, Field(strict=True, allow_inf_nan=False)]
-PosFloat = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(strict=True, ge=0, allow_inf_nan=False)]
-#: a float that may be ``inf`` (e.g. "no limit"), never a boolean or a string
-PosFloatOrInf = Annotated[float, Field(strict=True, gt=0)]
-Fraction = Annotated[float, Field(strict=True, ge=0, lt=1, allow_inf_nan=False)]
-Mask = list[StrictBool]
-
-#: why each gain of a time-delay or model-based law must not be negative
-GAIN_REASONS = {
-    "K_P": "K_P multiplies the position error (1/s²); a negative K_P pushes the DOF away from "
-    "its reference",
-    "K_D": "K_D multiplies the velocity error (1/s); a negative K_D feeds energy into the loop",
-    "Mbar_prime": "M̄′ = M̄/T estimates the inertia (kg/s, kg·m²/s, V·s/rad for volt-driven "
-    "joints), which is positive; a negative M̄′ reverses every command",
-    "Mbar": "M̄ estimates the inertia (kg, kg·m²), which is positive; a negative M̄ reverses "
-    "every command",
-}
-
-
-def nonnegative_gains(*names: str):
-    """A pydantic validator: each named per-DOF gain list has no negative entry.
-
-    The message names the DOFs, the values and why the law needs the gain ≥ 0
-    (:data:`GAIN_REASONS`).
-    """
-
-    def check(v, info: ValidationInfo):
-        bad = [(i, x) for i, x in enumerate(v or ()) if x < 0]
-        if bad:
-            dof = [DOF_NAMES[i] if len(v) == len(DOF_NAMES) else str(i) for i, _ in bad]
-            shown = ", ".join(f"{d} = {x:g}" for d, (_, x) in zip(dof, bad, strict=True))
-            raise ValueError(
-                f"negative entries ({shown}): {GAIN_REASONS[info.field_name]}; use values >= 0 "
-                "(0 on DOFs that are not controlled)"
-            )
-        return v
-
-    return field_validator(*names)(check)
+# the shared types and tables live beside their users; kept here for old import paths
+__all__ = [
+    "GAIN_REASONS", "ActuationConfig", "FailureConfig", "FiniteFloat", "Fraction", "Mask",
+    "NonNegFloat", "PosFloat", "PosFloatOrInf", "SensingConfig", "Strict", "dof_context",
+    "nonnegative_gains", "Scenario",
+]  # fmt: skip
 
 
 #: m/s: above any natural water current (tidal races reach about 10 m/s)
 FASTEST_WATER = 20.0
 #: kg/m³, the densest element: no link can be denser
 OSMIUM_DENSITY = 22_590.0
-
-
-class Strict(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
-
-
-#: (n, DOF names) of the plant the scenario being validated runs on; the loader sets it
-#: from ``[plant] model`` (default: the paper's 9-DOF UVMS).
-PLANT_DOFS: ContextVar[tuple[int, tuple[str, ...]]] = ContextVar(
-    "uvms_plant_dofs", default=(len(DOF_NAMES), DOF_NAMES)
-)
-
-
-def dof_count() -> int:
-    """Number of DOFs of the plant being validated (see :data:`PLANT_DOFS`)."""
-    return PLANT_DOFS.get()[0]
-
-
-def _length(n: int | None = None):
-    """Validator: exactly ``n`` entries; None = one per DOF of the plant."""
-
-    def check(v):
-        m = dof_count() if n is None else n
-        if v is not None and len(v) != m:
-            raise ValueError(f"must have exactly {m} entries (one per DOF), got {len(v)}")
-        return v
-
-    return check
 
 
 _V, _A, _P = VehicleParams(), ArmParams(), UVMSParams()
@@ -154,6 +107,10 @@ class ArmConfig(Strict):
         return v
 
 
+#: the ``[plant]`` keys of a scenario with ``model``; every other key overrides the model file
+_MODEL_PLANT_KEYS = frozenset({"model", "model_overrides", "hydrodynamics", "restoring", "current"})
+
+
 class PlantConfig(Strict):
     """``[plant]``: ``model = "NAME"`` or a path (see ``uvms model list``), or the paper's
     :class:`uvms.model.params.UVMSParams` keys when ``model`` is absent.
@@ -180,7 +137,7 @@ class PlantConfig(Strict):
     def _model_keys(cls, data):
         if isinstance(data, dict) and data.get("model") is not None:
             data = dict(data)
-            keep = {"model", "model_overrides", "hydrodynamics", "restoring", "current"}
+            keep = _MODEL_PLANT_KEYS
             over = dict(data.pop("model_overrides", {}) or {})
             for k in list(data):
                 if k not in keep:
@@ -237,35 +194,29 @@ class PlantConfig(Strict):
         return self
 
 
-# --- controllers ---------------------------------------------------------
-
-_CONTROLLERS: dict[str, tuple[type[BaseModel], Callable[..., Any]]] = {}
+# --- controllers -------------------------------------------------------------
 
 
-def register_controller(kind: str, schema: type[BaseModel], build: Callable[..., Any]) -> None:
-    """Make ``[controller] kind = "<kind>"`` valid: ``build(cfg, plant, scenario)``."""
-    _CONTROLLERS[kind] = (schema, build)
+def register_controller(kind: str, schema: type[BaseModel], build) -> None:
+    """Make ``[controller] kind = "<kind>"`` valid: ``build(cfg, plant, reference, ...)``.
+
+    Kept for old code; a new controller gives a :class:`~uvms.framework.specs.ControllerSpec`
+    to :func:`uvms.framework.catalog.register` (or one line in the catalogue).
+    """
+    from ..framework.specs import ControllerSpec
+
+    catalog.register("controller", kind, ControllerSpec(kind, schema, build, summary=kind))
 
 
-def controller_kinds() -> dict[str, tuple[type[BaseModel], Callable[..., Any]]]:
-    from .. import control  # noqa: F401  (registers the shipped controllers)
+def controller_kinds() -> dict[str, tuple[type[BaseModel], Any]]:
+    """``{kind: (Config, build)}`` of every catalogued controller (imports them)."""
+    return {k: (spec.config, spec.build) for k, spec in catalog.specs("controller").items()}
 
-    return _CONTROLLERS
 
-
-class DTDEConfig(Strict):
-    """Eq. (11). Gains are per DOF, in ``plant.dof_names`` order."""
-
-    kind: Literal["dtde"] = "dtde"
-    T: PosFloat
-    Mbar_prime: list[FiniteFloat]
-    K_P: list[FiniteFloat]
-    K_D: list[FiniteFloat]
-    controlled: Mask | None = None
-    jinv_prediction: Literal["euler", "reference", "current"] = "euler"
-
-    _n = field_validator("Mbar_prime", "K_P", "K_D", "controlled")(_length())
-    _gains = nonnegative_gains("Mbar_prime", "K_P", "K_D")
+def __getattr__(name: str):
+    if name == "DTDEConfig":  # moved to uvms.control.dtde
+        return catalog.controller("dtde").config
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # --- trajectory, disturbance, simulation ------------------------------------
@@ -280,8 +231,8 @@ class Segment(Strict):
     to: list[FiniteFloat]
 
     @model_validator(mode="after")
-    def _check(self):
-        names = PLANT_DOFS.get()[1]
+    def _check(self, info: ValidationInfo):
+        names = plant_dofs(info)[1]
         bad = [d for d in self.dofs if d not in names]
         if bad:
             raise ValueError(f"unknown DOF name(s) {bad}; valid: {list(names)}")
@@ -300,7 +251,7 @@ class TrajectoryConfig(Strict):
     #: allow segments that end after the run (a shortened run sees part of the move)
     truncate: StrictBool = False
 
-    _n = field_validator("initial")(_length())
+    _n = per_dof("initial")
 
 
 class DisturbanceConfig(Strict):
@@ -309,7 +260,7 @@ class DisturbanceConfig(Strict):
     omega: FiniteFloat = float(np.pi / 2)
     onset: NonNegFloat = 4.0
 
-    _n = field_validator("gain")(_length())
+    _n = per_dof("gain")
 
     @model_validator(mode="after")
     def _check(self):
@@ -328,112 +279,14 @@ class SimulationConfig(Strict):
     period_jitter: Fraction = 0.0
 
 
-class FailureConfig(Strict):
-    """One thruster stuck at zero from time ``at`` (s) on."""
-
-    thruster: Annotated[StrictInt, Field(ge=0)]
-    at: NonNegFloat
-
-
-class ActuationConfig(Strict):
-    """``direct``: the plant receives τ (Section IV). ``pool``: Section III.D + V.A.
-
-    For ``pool``: vehicle commands in N / N·m go through the filter and sign
-    compensator to the six thrusters (limits ``thrust_min``..``thrust_max`` N);
-    joint commands are volts, clamped to ±``joint_command_limit``, into the
-    Maxon drives. ``add_drive_to_plant`` adds each drive's back-EMF damping
-    and reflected rotor inertia to the plant's joints.
-
-    ``thrusters`` (with ``[plant] model``): the model file's ``[[thrusters]]``
-    and ``[[drives]]`` (:class:`uvms.actuation.model_stage.ModelActuation`);
-    uses ``allocator``, ``anti_windup`` and, if given, ``thrust_min``/``thrust_max``.
-    """
-
-    kind: Literal["direct", "pool", "thrusters"] = "direct"
-    allocator: Literal["pinv", "bounded_lsq"] = "pinv"
-    thrust_max: PosFloat = 30.0
-    thrust_min: Annotated[float, Field(strict=True, lt=0, allow_inf_nan=False)] = -10.0
-    thruster_time_constant: NonNegFloat = 0.0
-    thruster_deadband: NonNegFloat = 0.0
-    joint_command_limit: PosFloat = 5.0
-    filter_cutoff_hz: Annotated[float, Field(strict=True, ge=0, allow_inf_nan=True)] = 0.0
-    K_w: list[NonNegFloat] | None = None  # default: zeros
-    anti_windup: StrictBool = True
-    add_drive_to_plant: StrictBool = True
-    failure: FailureConfig | None = None
-
-    _n = field_validator("K_w")(_length())
-
-
-class SensingConfig(Strict):
-    """``perfect``: the true state (Section IV). ``pool``: Section V.A sensors.
-
-    ``pool`` measures z (1 cm), ψ (0.5°) and q1..q5 (0.03°) only; velocities
-    are filtered differences of those measurements (cutoffs in Hz for
-    [z, ψ, q1..q5]). ``noise_scale`` multiplies the noise (not the
-    quantisation); ``dropout_rate`` is the chance a sample is missing.
-
-    ``scaled_pool``: the same sensors on all nine DOFs (x, y get the depth
-    sensor's model) with every accuracy *and* resolution multiplied by
-    ``noise_scale`` (0 = exact positions), velocities always estimated
-    (:class:`uvms.sensing.scaled.ScaledPoolSensing`); ``velocity_cutoff_hz``
-    holds 9, 7 ([z, ψ, q1..q5], x and y take z's) or 2 (vehicle, joints)
-    numbers, default 1 Hz vehicle / 5 Hz joints.
-
-    ``rov``: depth, AHRS, gyro, DVL and joint encoders of an ROV, for any plant
-    (:class:`uvms.sensing.rov.RovSensing`); its keys are those of
-    :func:`uvms.sensing.rov.rov_sensing_schema`, not this table's.
-    """
-
-    kind: Literal["perfect", "pool", "scaled_pool", "rov"] = "perfect"
-    depth_accuracy: PosFloat = 0.01
-    compass_accuracy_deg: PosFloat = 0.5
-    encoder_resolution_deg: PosFloat = 0.03
-    noise_scale: NonNegFloat = 1.0
-    #: None = the kind's default (pool: POOL_VELOCITY_CUTOFF_HZ; scaled_pool: 1 Hz / 5 Hz)
-    velocity_cutoff_hz: list[PosFloat] | None = None
-    dropout_rate: Fraction = 0.0
-    #: sensor update rates, Hz (sample-and-hold); None = a fresh reading every sample
-    depth_rate_hz: PosFloat | None = None
-    compass_rate_hz: PosFloat | None = None
-
-    @field_validator("velocity_cutoff_hz")
-    @classmethod
-    def _cutoffs(cls, v, info):
-        kind = info.data.get("kind", "perfect")
-        if kind == "scaled_pool":
-            if v is None:
-                return None
-            if len(v) not in (2, 7, 9):
-                raise ValueError(
-                    f"with kind = 'scaled_pool' give 9, 7 ([z, psi, q1..q5]) or 2 (vehicle, "
-                    f"joints) cutoffs, got {len(v)}"
-                )
-            return v
-        if v is None:
-            return list(POOL_VELOCITY_CUTOFF_HZ)
-        return _length(7)(v)
-
-    @model_validator(mode="after")
-    def _scaled_pool_options(self):
-        if self.kind == "rov":  # the Scenario validates such a table with the ROV schema
-            raise ValueError("kind = 'rov' tables follow uvms.sensing.rov.rov_sensing_schema")
-        if self.kind == "scaled_pool":
-            bad = [k for k in ("dropout_rate", "depth_rate_hz", "compass_rate_hz")
-                   if getattr(self, k)]  # fmt: skip
-            if bad:
-                raise ValueError(
-                    f"kind = 'scaled_pool' has no {', '.join(bad)}; use kind = 'pool' for those"
-                )
-        return self
-
-
 def sensing_schema(table) -> type[BaseModel]:
-    """The schema of a ``[sensing]`` table: by its ``kind``, ``"rov"`` or the others."""
-    if isinstance(table, dict) and table.get("kind") == "rov":
-        from ..sensing.rov import rov_sensing_schema
+    """The schema of a ``[sensing]`` table, by its ``kind`` (the catalogue's).
 
-        return rov_sensing_schema()
+    An unknown kind gets the shared table, whose ``kind`` check names the valid ones.
+    """
+    kind = table.get("kind", "perfect") if isinstance(table, dict) else "perfect"
+    if kind in catalog.SENSING:
+        return catalog.sensing(kind).schema()
     return SensingConfig
 
 
@@ -499,23 +352,24 @@ class Scenario(Strict):
 
     @field_validator("sensing", mode="before")
     @classmethod
-    def _sensing(cls, v):
+    def _sensing(cls, v, info: ValidationInfo):
         if isinstance(v, BaseModel):
             return v
-        return sensing_schema(v).model_validate(v)
+        return sensing_schema(v).model_validate(v, context=info.context)
 
     @field_validator("controller", mode="before")
     @classmethod
-    def _controller(cls, v):
+    def _controller(cls, v, info: ValidationInfo):
         if isinstance(v, BaseModel):
             return v
         if not isinstance(v, dict):
             raise ValueError("must be a table with a 'kind' key")
-        kinds = controller_kinds()
         kind = v.get("kind")
-        if kind not in kinds:
-            raise ValueError(f"unknown controller kind {kind!r}; valid: {sorted(kinds)}")
-        return kinds[kind][0].model_validate(v)
+        if kind not in catalog.CONTROLLERS:
+            raise ValueError(
+                f"unknown controller kind {kind!r}; valid: {sorted(catalog.CONTROLLERS)}"
+            )
+        return catalog.controller(kind).config.model_validate(v, context=info.context)
 
     @model_validator(mode="after")
     def _check(self):

@@ -15,7 +15,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ..errors import PhysicsError
+from ..framework.forms import SENS_POOL, plain_form
+from ..framework.specs import SensingSpec
 from .base import Sensing
+from .config import SensingConfig
 from .sensors import FilteredDifference, PoolSensors
 
 
@@ -160,8 +164,6 @@ class PoolSensing(Sensing):
         self._res = np.where(sensors.resolution > 0, sensors.resolution, 1.0)
         self._inv_res = 1.0 / self._res
         if not (0.0 <= float(dropout_rate) < 1.0):
-            from ..errors import PhysicsError
-
             raise PhysicsError(f"dropout_rate must be in [0, 1), got {dropout_rate!r}")
         self.dropout_rate = float(dropout_rate)
 
@@ -183,8 +185,6 @@ class PoolSensing(Sensing):
         or an overridden ``measure``)."""
         if not self.compiled or type(self).measure is not PoolSensing.measure:
             return None
-        from ..sim.compiled import SENS_POOL, plain_form
-
         return plain_form(SENS_POOL)
 
     def compiled_arrays(self, state):
@@ -246,3 +246,28 @@ class PoolSensing(Sensing):
 
     def n_dropouts(self, state):
         return state.dropouts
+
+
+def build(cfg, T: float, plant=None) -> PoolSensing:
+    """The pool sensors of a ``[sensing] kind = "pool"`` table (:class:`SensingConfig`)."""
+    sensors = PoolSensors(
+        T,
+        depth_accuracy=cfg.depth_accuracy,
+        compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
+        encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
+        noise_scale=cfg.noise_scale,
+        depth_rate_hz=cfg.depth_rate_hz,
+        compass_rate_hz=cfg.compass_rate_hz,
+    )
+    velocity = FilteredDifference(T, cutoff_hz=np.asarray(cfg.velocity_cutoff_hz), n=7)
+    return PoolSensing(sensors, velocity, dropout_rate=cfg.dropout_rate)
+
+
+SPEC = SensingSpec(
+    kind="pool",
+    config=SensingConfig,
+    build=build,
+    summary="the pool experiment's sensors (Section V.A): noisy z, psi, q; estimated velocities",
+    compiled_code=SENS_POOL,
+    paper_plant_only=True,
+)

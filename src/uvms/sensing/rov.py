@@ -41,14 +41,17 @@ A non-finite true state raises :class:`~uvms.errors.PhysicsError` naming the tim
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
+from typing import Annotated, Literal
 
 import numpy as np
+from pydantic import Field
 
 from .._checks import positive
 from ..errors import ConfigError, PhysicsError, ShapeError
+from ..framework.config import NonNegFloat, PosFloat, Strict
+from ..framework.specs import SensingSpec
 from .base import Sensing
 
 __all__ = [
@@ -394,7 +397,37 @@ class RovSensing(Sensing):
 _SENSOR_KEYS = ("depth", "attitude", "gyro", "dvl", "encoders")
 
 
-@functools.cache
+class SensorTable(Strict):
+    """One sensor of a ``kind = "rov"`` table: the fields of :class:`SensorSpec`."""
+
+    rate_hz: PosFloat
+    sigma: NonNegFloat | list[NonNegFloat] = 0.0
+    resolution: NonNegFloat = 0.0
+    corr_time: NonNegFloat = 0.0
+    proportional: NonNegFloat = 0.0
+
+
+class RovSensingConfig(Strict):
+    """``[sensing] kind = "rov"`` (see :func:`rov_sensing_schema`)."""
+
+    kind: Literal["rov"] = "rov"
+    noise_scale: NonNegFloat = 1.0
+    dvl_aiding: Literal["inertial", "hold"] = "inertial"
+    dvl_gain: Annotated[float, Field(strict=True, gt=0, le=1, allow_inf_nan=False)] = 0.3
+    accel_noise: NonNegFloat = 0.14 * _MG
+    joint_velocity_cutoff_hz: PosFloat = 30.0
+    depth: SensorTable | None = None
+    attitude: SensorTable | None = None
+    gyro: SensorTable | None = None
+    dvl: SensorTable | None = None
+    encoders: SensorTable | None = None
+
+    @property
+    def dropout_rate(self) -> float:
+        """0: these sensors have no dropout model (``kind = "pool"`` has one)."""
+        return 0.0
+
+
 def rov_sensing_schema():
     """The pydantic schema of a ``[sensing] kind = "rov"`` table (frozen, ``extra="forbid"``).
 
@@ -404,42 +437,6 @@ def rov_sensing_schema():
     (``rate_hz``, ``sigma``, ``resolution``, ``corr_time``, ``proportional``; SI units).
     A sensor table replaces that sensor's defaults as a whole.
     """
-    from typing import Annotated, Literal
-
-    from pydantic import BaseModel, ConfigDict, Field
-
-    # strict: a TOML integer is a valid float, a boolean or a string is not
-    Pos = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
-    NonNeg = Annotated[float, Field(strict=True, ge=0, allow_inf_nan=False)]
-
-    class Strict(BaseModel):
-        model_config = ConfigDict(frozen=True, extra="forbid")
-
-    class SensorTable(Strict):
-        rate_hz: Pos
-        sigma: NonNeg | list[NonNeg] = 0.0
-        resolution: NonNeg = 0.0
-        corr_time: NonNeg = 0.0
-        proportional: NonNeg = 0.0
-
-    class RovSensingConfig(Strict):
-        kind: Literal["rov"] = "rov"
-        noise_scale: NonNeg = 1.0
-        dvl_aiding: Literal["inertial", "hold"] = "inertial"
-        dvl_gain: Annotated[float, Field(strict=True, gt=0, le=1, allow_inf_nan=False)] = 0.3
-        accel_noise: NonNeg = 0.14 * _MG
-        joint_velocity_cutoff_hz: Pos = 30.0
-        depth: SensorTable | None = None
-        attitude: SensorTable | None = None
-        gyro: SensorTable | None = None
-        dvl: SensorTable | None = None
-        encoders: SensorTable | None = None
-
-        @property
-        def dropout_rate(self) -> float:
-            """0: these sensors have no dropout model (``kind = "pool"`` has one)."""
-            return 0.0
-
     return RovSensingConfig
 
 
@@ -468,3 +465,20 @@ def build_rov_sensing(cfg, T: float, n_dof: int, vehicle_dofs: str) -> RovSensin
         dvl_aiding=cfg.dvl_aiding, dvl_gain=cfg.dvl_gain, accel_noise=cfg.accel_noise,
         joint_velocity_cutoff_hz=cfg.joint_velocity_cutoff_hz,
     )  # fmt: skip
+
+
+def build(cfg, T: float, plant=None) -> RovSensing:
+    """The stage of a ``[sensing] kind = "rov"`` table for ``plant`` (default: the paper's)."""
+    n, vdofs = (9, "4dof") if plant is None else (plant.dof, plant.vehicle_dofs)
+    try:
+        return build_rov_sensing(cfg, T, n, vdofs)
+    except ConfigError as exc:
+        raise ConfigError(f"sensing: {exc}") from None
+
+
+SPEC = SensingSpec(
+    kind="rov",
+    config=RovSensingConfig,
+    build=build,
+    summary="depth, AHRS, gyro, DVL and joint encoders of an ROV, for any plant",
+)

@@ -48,7 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PhysicsError
+from ..framework.specs import SensingSpec
 from .base import Sensing
+from .config import SensingConfig
+from .sensors import FilteredDifference, PoolSensors
 
 __all__ = ["DEFAULT_VELOCITY_CUTOFF_HZ", "ScaledPoolSensing"]
 
@@ -98,8 +101,6 @@ class ScaledPoolSensing(Sensing):
         compass_accuracy: float = _COMPASS_ACC,
         encoder_resolution: float = _ENCODER_RES,
     ):
-        from .sensors import FilteredDifference, PoolSensors
-
         if not (isinstance(scale, int | float) and math.isfinite(scale) and scale >= 0):
             raise PhysicsError(f"noise scale must be a finite number >= 0, got {scale!r}")
         self.T = float(T)
@@ -152,3 +153,34 @@ class ScaledPoolSensing(Sensing):
         v = -s * zdot[0] + c * zdot[1]
         xm[0], xm[1] = u, v
         return zm, xm
+
+
+def build(cfg, T: float, plant=None) -> ScaledPoolSensing:
+    """The stage of a ``[sensing] kind = "scaled_pool"`` table (:class:`SensingConfig`).
+
+    ``velocity_cutoff_hz`` of 2 (vehicle, joints) or 7 ([z, ψ, q1..q5]; x and y take
+    z's) numbers are spread to the nine DOFs.
+    """
+    cut = cfg.velocity_cutoff_hz
+    if cut is None:
+        cut = DEFAULT_VELOCITY_CUTOFF_HZ
+    if len(cut) == 2:
+        cut = [cut[0]] * 4 + [cut[1]] * 5
+    elif len(cut) == 7:
+        cut = [cut[0], cut[0], *cut]
+    return ScaledPoolSensing(
+        T,
+        cfg.noise_scale,
+        velocity_cutoff_hz=cut,
+        depth_accuracy=cfg.depth_accuracy,
+        compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
+        encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
+    )
+
+
+SPEC = SensingSpec(
+    kind="scaled_pool",
+    config=SensingConfig,
+    build=build,
+    summary="the pool sensors on all nine DOFs, every accuracy scaled by noise_scale",
+)

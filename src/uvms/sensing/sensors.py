@@ -360,7 +360,7 @@ class FilteredDifference:
 
     The low-pass is the exact discretisation of ``1/(τ_f s + 1)``,
     ``τ_f = 1/(2π f_c)``, with the pole mapped by ``z = e^{sT}`` (the same form
-    as :class:`uvms.control.stages.FirstOrderFilter`). For a slowly varying
+    as :class:`uvms.actuation.filters.FirstOrderFilter`). For a slowly varying
     signal the estimate is the derivative delayed by ≈ τ_f (the filter's
     τ_f − T/2 plus the difference's T/2) with gain 1 at DC; a ramp is
     recovered exactly in steady state.

@@ -1,7 +1,7 @@
 """The closed loop as one numba function: sensing → control → actuation → plant → log.
 
 The simulator uses it when every stage has a *compiled form* (see
-:func:`compiled_forms`); otherwise it runs the Python loop of
+:func:`uvms.framework.forms.compiled_forms`); otherwise it runs the Python loop of
 :mod:`uvms.sim.simulator`, which calls each stage's ``reset``/``step``. Both
 loops call the same numba kernels in the same order, so they give the same
 trajectory; numba compiles a kernel into each caller, and fast-math
@@ -52,41 +52,33 @@ from ..control.dtde import dtde_law
 from ..control.pid import pid_law
 from ..control.tdc import tdc_law
 from ..control.tde import tde_law
+
+# the vocabulary lives in the framework floor; re-exported for old import paths
+from ..framework.forms import (  # noqa: F401
+    ACT_DIRECT,
+    ACT_POOL,
+    CTRL_DTDE,
+    CTRL_PID,
+    CTRL_TDC,
+    CTRL_TDE,
+    GIMBAL,
+    NEED_REFILL,
+    NONFINITE,
+    OK,
+    RUNAWAY,
+    SENS_PERFECT,
+    SENS_POOL,
+    Form,
+    compiled_forms,
+    direct_arrays,
+    dtde_form,
+    law_form,
+    perfect_arrays,
+    plain_form,
+    state_array,
+)
 from ..model import kernels
 from ..sensing.pool import pool_measure
-
-CTRL_DTDE = 1
-CTRL_TDC = 2
-CTRL_TDE = 3
-CTRL_PID = 4
-SENS_PERFECT = 0
-SENS_POOL = 1
-ACT_DIRECT = 0
-ACT_POOL = 1
-#: run_steps status: the pool sensors need their next noise block (drawn in Python)
-NEED_REFILL = -2
-
-#: step status codes, as :func:`uvms.model.kernels.advance` returns them
-OK, NONFINITE, RUNAWAY, GIMBAL = 0, 1, 2, 3
-
-
-def compiled_forms(controller, actuation, sensing):
-    """The ``(controller, actuation, sensing)`` compiled forms, or None if any stage has none.
-
-    A stage has a compiled form when its class provides ``compiled_form()``
-    returning one and does not override the Python ``step``/``apply``/``measure``
-    the form stands for (so a user's subclass runs through the Python loop).
-    """
-    forms = []
-    for stage in (controller, actuation, sensing):
-        get = getattr(stage, "compiled_form", None)
-        form = get() if callable(get) else None
-        if stage is controller and not callable(getattr(stage, "compiled_state", None)):
-            form = None
-        if form is None:
-            return None
-        forms.append(form)
-    return tuple(forms)
 
 
 @nb.njit(cache=True)
@@ -196,48 +188,3 @@ def run_steps(
             return k, status
         done[0] = k + 1
     return k1, 0
-
-
-def law_form(code: int, vt: int, pred: int, controlled, T: float, *params):
-    """A controller's compiled form (see the module docstring for the layout)."""
-    cib = np.concatenate([[vt, pred], np.asarray(controlled, dtype=np.int64)]).astype(np.int64)
-    cfb = np.concatenate([[T], *[np.asarray(p, dtype=float) for p in params]]).astype(np.float64)
-    return code, cib, cfb
-
-
-def dtde_form(vt: int, pred: int, controlled, T: float, mbar_p, kp, kd):
-    """The DTDE compiled form."""
-    return law_form(CTRL_DTDE, vt, pred, controlled, T, mbar_p, kp, kd)
-
-
-def perfect_arrays(n: int):
-    """Placeholder sensing arrays (same types as the pool's) for SENS_PERFECT."""
-    z_i = np.zeros(5, dtype=np.int64)
-    f0 = np.zeros(0)
-    i0 = np.zeros(0, dtype=np.int64)
-    return (z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,
-            np.zeros((0, 0), dtype=np.bool_), np.zeros(n))  # fmt: skip
-
-
-def direct_arrays():
-    """Placeholder actuation arrays (same types as the pool's) for ACT_DIRECT."""
-    f0 = np.zeros(0)
-    m0 = np.zeros((0, 4))
-    return (np.zeros(3, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0, f0, m0,
-            m0.T.copy(), f0, f0, m0, m0.T.copy(), f0, f0, f0, f0, f0)  # fmt: skip
-
-
-def state_array(*arrays) -> np.ndarray:
-    """A controller's state arrays laid end to end (float64), for the compiled loop."""
-    if not arrays:
-        return np.zeros(0)
-    return np.concatenate([np.asarray(a, dtype=float).ravel() for a in arrays])
-
-
-_EMPTY_I = np.zeros(0, dtype=np.int64)
-_EMPTY_F = np.zeros(0)
-
-
-def plain_form(code: int):
-    """The form of a parameter-free stage (perfect sensing, direct actuation)."""
-    return code, _EMPTY_I, _EMPTY_F
