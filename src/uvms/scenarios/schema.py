@@ -22,6 +22,7 @@ from pydantic import (
     StrictInt,
     ValidationInfo,
     field_validator,
+    model_serializer,
     model_validator,
 )
 
@@ -144,6 +145,15 @@ class PlantConfig(Strict):
                     over[k] = data.pop(k)
             data["model_overrides"] = over
         return data
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler):
+        out = handler(self)
+        if self.model is not None and isinstance(out, dict):
+            # with a model file the paper's vehicle/arm keys are unused: leave them out, so
+            # that a dumped table validates back to the same scenario
+            out = {k: v for k, v in out.items() if k in _MODEL_PLANT_KEYS}
+        return out
 
     @model_validator(mode="after")
     def _plausible(self):
