@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from ..actuation.motors import paper_joint_drives
 from ..errors import ConfigError
-from ..scenarios.loader import builtin_names, gain_set_file, load_scenario, plant_dofs
+from ..scenarios.loader import builtin_names, gain_set_file, load_scenario, validation_context
 from ..scenarios.schema import controller_kinds
 from .gainsets import FORCE_UNIT_KEYS, gain_names, gain_table
 
@@ -71,8 +71,7 @@ def _adapt(table: dict, scenario, in_volts: bool) -> dict:
 def _validate_for(schema, table, scenario, tok, source):
     """The controller table validated against the scenario plant's DOFs."""
     try:
-        with plant_dofs(scenario.plant):
-            return schema.model_validate(table)
+        return schema.model_validate(table, context=validation_context(scenario.plant))
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
