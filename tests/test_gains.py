@@ -12,9 +12,9 @@ from uvms.errors import UnknownScenarioError
 from uvms.scenarios.loader import builtin_names, load_scenario
 from uvms.studies.controllers import resolve_controllers
 from uvms.studies.gainsets import gain_names, gain_path, gain_table, load_gain_set
-from uvms.studies.tuning import SPACES
+from uvms.studies.tuning import search_spaces
 
-KINDS = tuple(SPACES)
+KINDS = tuple(search_spaces())
 K_V = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
 
 

@@ -12,14 +12,13 @@ from uvms.scenarios.loader import builtin_text, load_scenario, parse_toml, valid
 from uvms.sim.result import SimResult
 from uvms.studies.tuning import (
     ERROR_UNIT,
-    POOL_SPACES,
-    SPACES,
     TuneResult,
     coupling_groups,
     evaluate,
     held_out_setup,
     model_error_overrides,
     run_cost,
+    search_spaces,
     slew_unit,
     tune,
     tuned_scenario_text,
@@ -93,12 +92,11 @@ def test_pool_spaces_contain_the_pool_experiments_own_dtde_gains():
     setup = build(sc)
     m = setup.plant.diagonal_inertia(setup.reference.sample([0.0])[0, 0])
     m = m / np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
-    c, sp = sc.controller, POOL_SPACES["dtde"]
+    c, sp = sc.controller, search_spaces(pool=True)["dtde"]
     for i in range(2, 9):
         th = (c.Mbar_prime[i] * c.T / m[i], c.K_P[i], c.K_D[i])
         assert all(lo < x < hi for x, lo, hi in zip(th, sp.lo, sp.hi, strict=True)), (i, th)
-    for kind in SPACES:
-        assert POOL_SPACES[kind].names == SPACES[kind].names
+    assert set(search_spaces(pool=True)) == set(search_spaces())  # the same laws
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +107,7 @@ def short_tuning(tmp_path_factory):
     path = tmp_path_factory.mktemp("tune") / "short.toml"
     path.write_text(text)
     res = tune("tdc", scenario=str(path), budget=6, n_global=3, rounds=1, conditions=(None,),
-               spaces=POOL_SPACES)  # fmt: skip
+               spaces=search_spaces(pool=True))  # fmt: skip
     return path, res
 
 
@@ -150,7 +148,8 @@ def test_on_bound_flags_controlled_dofs_only():
     U[2, 0] = 0.0  # z: at the lower bound
     U[4, 1] = 0.999  # q1: at the upper bound
     r = TuneResult(
-        kind="tdc", space=POOL_SPACES["tdc"], m=np.ones(9), T=1e-4, U_best=U, J_best=np.zeros(9),
+        kind="tdc", space=search_spaces(pool=True)["tdc"], m=np.ones(9), T=1e-4, U_best=U,
+        J_best=np.zeros(9),
         J_final=np.zeros(9), final_ok=True, table={}, controlled=np.array([0, 0] + [1] * 7, bool),
     )  # fmt: skip
     hits = r.on_bound()

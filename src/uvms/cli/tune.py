@@ -197,12 +197,13 @@ def cmd_tune(args) -> int:
     from ..scenarios.loader import builtin_text, load_scenario
     from ..studies.tuning import (
         DOF_ORDER,
-        EVAL_ROWS,
         EVAL_SCENARIO,
         SETS,
         compact,
         controller_toml,
+        eval_rows,
         evaluate,
+        search_spaces,
         tune,
         tuned_scenario_text,
     )  # fmt: skip
@@ -213,8 +214,9 @@ def cmd_tune(args) -> int:
     args.update_package = args.update_package or args.write
     cfg = SETS[name]
     pool = name == "pool"
-    kinds = [k.strip() for k in (args.kinds or ",".join(cfg["spaces"])).split(",") if k.strip()]
-    _check(args, kinds, cfg["spaces"], pool)
+    spaces = search_spaces(cfg["pool_bounds"])
+    kinds = [k.strip() for k in (args.kinds or ",".join(spaces)).split(",") if k.strip()]
+    _check(args, kinds, spaces, pool)
     root = source_checkout()
     if args.update_package and root is None:
         where = Path(__file__).resolve().parents[1]
@@ -256,7 +258,7 @@ def cmd_tune(args) -> int:
                     continue
                 res = tune(kind, scenario=cfg["scenario"], budget=budget, n_global=n_global,
                            rounds=args.rounds, conditions=conditions, jobs=args.jobs,
-                           spaces=cfg["spaces"], log=say)  # fmt: skip
+                           spaces=spaces, log=say)  # fmt: skip
                 note = " " + res.note if res.note else ""
                 print(f"{kind}: final per-DOF cost {np.round(res.J_final, 4).tolist()} "
                       f"({res.wall_s:.0f} s){note}", flush=True)  # fmt: skip
@@ -273,10 +275,11 @@ def cmd_tune(args) -> int:
                 write_record(log, record)
         heldout = None
         if pool and args.stage in ("all", "evaluate"):
-            rows = dict(EVAL_ROWS)
+            every = eval_rows()
+            rows = dict(every)
             if args.kinds is not None:  # a subset: re-run those rows, keep the others
                 want = {_ROW_OF.get(k, k) for k in kinds}
-                rows = {k: v for k, v in EVAL_ROWS.items() if k in want}
+                rows = {k: v for k, v in every.items() if k in want}
             old = _read_json(shipped / HELDOUT) if shipped is not None else None
             if old and old.get("base_overrides", []) != list(args.eval_set):
                 old = None  # the shipped rows ran another scenario: not comparable
@@ -288,7 +291,7 @@ def cmd_tune(args) -> int:
 
             def save(ev):
                 merged = dict(ev, rows={**keep, **done, **ev["rows"]})
-                merged["rows"] = {k: merged["rows"][k] for k in EVAL_ROWS if k in merged["rows"]}
+                merged["rows"] = {k: merged["rows"][k] for k in every if k in merged["rows"]}
                 atomic_write_json(out / HELDOUT, merged)
                 atomic_write_text(out / RUN_ROWS, run_rows_csv(merged))
                 return merged

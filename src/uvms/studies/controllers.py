@@ -17,14 +17,24 @@ from pydantic import ValidationError
 
 from ..actuation.motors import paper_joint_drives
 from ..errors import ConfigError
+from ..framework import catalog
 from ..scenarios.loader import builtin_names, gain_set_file, load_scenario, validation_context
-from ..scenarios.schema import controller_kinds
-from .gainsets import FORCE_UNIT_KEYS, gain_names, gain_table
+from .gainsets import gain_names, gain_table
 
-__all__ = ["BASELINE_KINDS", "ControllerEntry", "resolve_controllers", "volt_driven"]
+__all__ = ["ControllerEntry", "baseline_kinds", "resolve_controllers", "volt_driven"]
 
-BASELINE_KINDS = ("tdc", "tde", "pid", "ctc", "smc")
-_MODEL_ERROR = re.compile(r"^(ctc|smc)([+-])(\d+(?:\.\d+)?)%?$")
+#: ``<kind>+30``, ``<kind>-15``: a model-based law with every model factor 1 ± 30 %, 15 %
+_MODEL_ERROR = re.compile(r"^([a-z_]+)([+-])(\d+(?:\.\d+)?)%?$")
+
+
+def baseline_kinds() -> list[str]:
+    """The catalogued controller kinds that are comparison baselines (``SPEC.baseline``)."""
+    return [k for k, s in catalog.specs("controller").items() if s.baseline]
+
+
+def model_kinds() -> list[str]:
+    """The catalogued controller kinds that use a plant model (``SPEC.uses_model``)."""
+    return [k for k, s in catalog.specs("controller").items() if s.uses_model]
 
 
 @dataclass(frozen=True)
@@ -62,7 +72,7 @@ def _adapt(table: dict, scenario, in_volts: bool) -> dict:
         table["controlled"] = list(mask)
     if volt_driven(scenario) and not in_volts:
         k_v = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
-        for key in FORCE_UNIT_KEYS.get(table["kind"], ()):
+        for key in catalog.controller(table["kind"]).force_unit_keys:
             if table.get(key) is not None:
                 table[key] = (np.asarray(table[key], dtype=float) / k_v).tolist()
     return table
@@ -87,7 +97,7 @@ def _validate_for(schema, table, scenario, tok, source):
 
 def _own_gain_kinds(name: str) -> list[str]:
     """The kinds ``K`` with a shipped gain set ``NAME-K`` (see :func:`_own_gain_file`)."""
-    return [k for k in BASELINE_KINDS if _own_gain_file(f"{name}-{k}") is not None]
+    return [k for k in baseline_kinds() if _own_gain_file(f"{name}-{k}") is not None]
 
 
 def _own_gain_file(name: str) -> str | None:
@@ -131,13 +141,13 @@ def resolve_controllers(
     ConfigError
         For an unknown token, naming the valid ones.
     """
-    kinds = controller_kinds()
+    baselines, with_model = baseline_kinds(), model_kinds()
     if noisy is None:
         sensing = getattr(scenario, "sensing", None)
         noisy = sensing is not None and sensing.kind != "perfect"
     actuation = getattr(scenario, "actuation", None)
     pool = actuation is not None and actuation.kind == "pool"
-    tuned = ("dtde-tuned", *BASELINE_KINDS)
+    tuned = ("dtde-tuned", *baselines)
     out = []
     seen = set()
     for raw in tokens:
@@ -148,7 +158,8 @@ def resolve_controllers(
             raise ConfigError(f"--controllers lists {tok!r} twice")
         seen.add(tok)
         m = _MODEL_ERROR.match(tok)
-        gains = _own_gain_file(f"{scenario.name}-{tok}") if tok in BASELINE_KINDS else None
+        m = m if m and m.group(1) in with_model else None
+        gains = _own_gain_file(f"{scenario.name}-{tok}") if tok in baselines else None
         gains = gains or (_own_gain_file(tok) if tok.startswith(f"{scenario.name}-") else None)
         if gains is not None:
             table, in_volts = _scenario_controller(gains)
@@ -181,15 +192,16 @@ def resolve_controllers(
         elif tok.endswith(".toml") or tok in builtin_names():
             (table, in_volts), source = _scenario_controller(tok), tok
         else:
-            valid = ["dtde", "dtde-tuned", *BASELINE_KINDS, "<any of these>-clean",
-                     "<any of these>-robust", "<any of these>-pool", "ctc+30", "ctc-15",
+            errs = [f"{k}+30" for k in with_model[:1]] + [f"{k}-15" for k in with_model[1:2]]
+            valid = ["dtde", "dtde-tuned", *baselines, "<any of these>-clean",
+                     "<any of these>-robust", "<any of these>-pool", *errs,
                      "a gain set of `uvms list --gains`"]  # fmt: skip
             raise ConfigError(
                 f"unknown controller {tok!r}; valid: {', '.join(valid)}, a built-in scenario "
                 "name or a .toml file"
             )
         table = _adapt(table, scenario, in_volts)
-        schema = kinds[table["kind"]][0]
+        schema = catalog.controller(table["kind"]).config
         out.append(ControllerEntry(tok, _validate_for(schema, table, scenario, tok, source),
                                    source))  # fmt: skip
     if not out:

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..actuation.motors import paper_joint_drives
 from ..errors import UnknownScenarioError
+from ..framework import catalog
 from ..scenarios.loader import gain_set_file, gain_set_names, load_scenario
 
 
@@ -47,7 +48,7 @@ def gain_table(name: str, *, torque_units: bool = False) -> dict:
     """The ``[controller]`` table of a shipped gain set, as a dict.
 
     With ``torque_units``, entries that a volt-driven gain set holds in volts (the joint
-    entries of force-like gains, :data:`FORCE_UNIT_KEYS`, of a set tuned with ``[actuation]
+    entries of force-like gains, its SPEC's ``force_unit_keys``, of a set tuned with ``[actuation]
     kind = "pool"``) are multiplied by the drives' N·m per V, so that every table is in the
     N / N·m units of the sets tuned without drives.
     """
@@ -55,16 +56,7 @@ def gain_table(name: str, *, torque_units: bool = False) -> dict:
     table = sc.controller.model_dump()
     if torque_units and sc.actuation.kind == "pool":
         k_v = np.concatenate([np.ones(4), paper_joint_drives().stall_torque_per_volt])
-        for key in FORCE_UNIT_KEYS.get(table["kind"], ()):
+        for key in catalog.controller(table["kind"]).force_unit_keys:
             if table.get(key) is not None:
                 table[key] = (np.asarray(table[key], dtype=float) * k_v).tolist()
     return table
-
-
-#: Entries of each controller table in command units (volts on the pool's joints).
-FORCE_UNIT_KEYS = {
-    "dtde": ("Mbar_prime",),
-    "tdc": ("Mbar",),
-    "tde": ("Mbar",),
-    "pid": ("K_p", "K_i", "K_d", "integral_limit"),
-}

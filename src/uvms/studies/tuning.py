@@ -19,8 +19,8 @@ The procedure, the same for all controllers (``dtde``, ``tdc``, ``tde``,
 1. **Runs.** Every candidate runs the tuning scenario once per sensing
    condition (pool: once, with the scenario's own sensors; robust: perfect
    and :class:`~uvms.analysis.noise.ScaledPoolSensing` at 1×; clean: perfect).
-2. **Parameters.** Each controller has 2–4 parameters per DOF (:data:`SPACES`,
-   :data:`POOL_SPACES`), each searched log-uniformly inside fixed bounds.
+2. **Parameters.** Each controller has 2–4 parameters per DOF (its SPEC's
+   ``tuning``, :func:`search_spaces`), each searched log-uniformly inside fixed bounds.
    Parameters with force units are normalised by the DOF's diagonal inertia
    m_i = M_ii(ζ_d(0)) (per volt on volt-driven joints for the laws whose
    gains are in command units), only to place the box; the model-free laws
@@ -84,14 +84,18 @@ from ..actuation.motors import paper_joint_drives
 from ..analysis.effort import generalized_limits
 from ..analysis.noise import ScaledPoolSensing
 from ..errors import ConfigError
+from ..framework import catalog
 from ..scenarios.loader import build, load_scenario, run_setup
-from ..scenarios.schema import controller_kinds
 from .gainsets import gain_table
 
 
 @dataclass(frozen=True)
 class Space:
-    """Per-DOF search space: names, log10 bounds and the map to a controller table."""
+    """Per-DOF search space: names, bounds and the map to a controller table.
+
+    One view of a law's :class:`~uvms.framework.specs.TuningSpace` with the bounds of
+    one gain set (:func:`search_spaces`).
+    """
 
     names: tuple[str, ...]
     lo: tuple[float, ...]
@@ -107,70 +111,24 @@ class Space:
         return len(self.names)
 
 
-def _dtde(th, m, T):
-    return dict(kind="dtde", T=T, Mbar_prime=(th[:, 0] * m / T).tolist(), K_P=th[:, 1].tolist(),
-                K_D=th[:, 2].tolist())  # fmt: skip
+def search_spaces(pool: bool = False) -> dict[str, Space]:
+    """The search space of every catalogued controller that declares one (``SPEC.tuning``).
 
+    ``pool``: the like-for-like (pool) set's bounds (``pool_lo``/``pool_hi``, boxes widened
+    so that no result sits on a bound; the pool experiment's own DTDE gains lie inside,
+    e.g. z at M̄/m = 3e-8 with T = 0.1 ms), else those of the sets tuned on the paper's plant.
+    """
+    out = {}
+    for kind, spec in catalog.specs("controller").items():
+        ts = spec.tuning
+        if ts is None:
+            continue
+        lo, hi = ts.lo, ts.hi
+        if pool:
+            lo, hi = ts.pool_lo or ts.lo, ts.pool_hi or ts.hi
+        out[kind] = Space(ts.names, lo, hi, ts.to_table, ts.doc, ts.command_units)
+    return out
 
-def _tdc(th, m, T):
-    w = th[:, 1]
-    return dict(kind="tdc", T=T, Mbar=(th[:, 0] * m).tolist(), K_P=(w**2).tolist(),
-                K_D=(2 * w).tolist())  # fmt: skip
-
-
-def _tde(th, m, T):
-    d = _tdc(th, m, T)
-    d.update(kind="tde", accel_cutoff_hz=th[:, 2].tolist())
-    return d
-
-
-def _pid(th, m, T):
-    k, w, b = th[:, 0] * m, th[:, 1], th[:, 2]
-    return dict(kind="pid", T=T, K_p=(3 * k * w**2).tolist(), K_i=(b * k * w**3).tolist(),
-                K_d=(3 * k * w).tolist())  # fmt: skip
-
-
-def _ctc(th, m, T):
-    w, z = th[:, 0], th[:, 1]
-    return dict(kind="ctc", T=T, K_P=(w**2).tolist(), K_D=(2 * z * w).tolist())
-
-
-def _smc(th, m, T):
-    return dict(kind="smc", T=T, Lambda=th[:, 0].tolist(), K=(th[:, 1] * m).tolist(),
-                rho=(th[:, 2] * m).tolist(), c=th[:, 3].tolist())  # fmt: skip
-
-
-#: The search space of each controller (bounds are on the parameter itself; searched in log10).
-SPACES: dict[str, Space] = {
-    "dtde": Space(("Mbar/m", "K_P", "K_D"), (1e-6, 1e-3, 1e-3), (2.0, 1e2, 1e1), _dtde,
-                  "M̄' = (M̄/m)·m/T, K_P (1/s), K_D (–)"),
-    "tdc": Space(("Mbar/m", "omega"), (1e-5, 0.3), (2.0, 1e3), _tdc,
-                 "M̄ = (M̄/m)·m, K_P = ω², K_D = 2ω (critically damped error)"),
-    "tde": Space(("Mbar/m", "omega", "f_c"), (1e-5, 0.3, 0.5), (2.0, 1e3, 500.0), _tde,
-                 "as tdc, plus the acceleration filter cutoff f_c (Hz)"),
-    "pid": Space(("kappa", "omega", "beta"), (1e-2, 0.3, 1e-2), (1e2, 1e3, 1e1), _pid,
-                 "K_d = 3κmω, K_p = 3κmω², K_i = βκmω³ (κ = β = 1: triple pole at −ω on m)"),
-    "ctc": Space(("omega", "zeta"), (0.3, 0.3), (1e3, 3.0), _ctc,
-                 "K_P = ω², K_D = 2ζω (perfect model while tuning)"),
-    "smc": Space(("Lambda", "K/m", "rho/m", "c"), (0.1, 0.1, 1e-3, 1.0),
-                 (1e3, 1e3, 1e2, 1e4), _smc,
-                 "Λ (1/s), K = (K/m)·m, ρ = (ρ/m)·m, boundary-layer slope c", False),
-}  # fmt: skip
-
-#: The search spaces of the like-for-like (pool) set: the same maps, boxes widened so that
-#: no result sits on a bound (the pool experiment's own DTDE gains lie inside, e.g. z at
-#: M̄/m = 3e-8 with T = 0.1 ms).
-POOL_SPACES: dict[str, Space] = {
-    "dtde": dataclasses.replace(SPACES["dtde"], lo=(1e-9, 1e-3, 1e-3), hi=(2.0, 1e3, 1e3)),
-    "tdc": dataclasses.replace(SPACES["tdc"], lo=(1e-8, 0.1), hi=(2.0, 1e3)),
-    "tde": dataclasses.replace(SPACES["tde"], lo=(1e-8, 0.1, 0.1), hi=(2.0, 1e3, 1e3)),
-    # tdc, tde (M̄/m from 1e-6), pid and ctc were widened after a first search ended on
-    # M̄/m = 1e-6, κ = 1e-3 and ζ = 0.1
-    "pid": dataclasses.replace(SPACES["pid"], lo=(1e-5, 0.1, 1e-3), hi=(1e2, 1e3, 1e1)),
-    "ctc": dataclasses.replace(SPACES["ctc"], lo=(0.1, 0.01), hi=(1e3, 10.0)),
-    "smc": dataclasses.replace(SPACES["smc"], lo=(0.01, 0.01, 1e-5, 0.1),
-                               hi=(1e3, 1e3, 1e2, 1e4)),
-}  # fmt: skip
 
 WIDTHS = (0.15, 0.08, 0.04, 0.02)
 
@@ -299,7 +257,7 @@ def _evaluate(args) -> tuple[list[float], bool, str, dict]:
     """Worker: run the tuning scenario under every condition; per-DOF cost and its parts."""
     scenario_name, table, conditions, seed = args
     sc = load_scenario(scenario_name)
-    cfg = controller_kinds()[table["kind"]][0].model_validate(table)
+    cfg = catalog.controller(table["kind"]).config.model_validate(table)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         setup = build(sc.model_copy(update={"controller": cfg}))
@@ -338,7 +296,7 @@ def tune(
 
     Parameters
     ----------
-    kind : a key of :data:`SPACES`.
+    kind : a controller kind whose SPEC has a ``tuning`` space.
     scenario : the tuning scenario (default the built-in ``tuning``).
     budget : total simulations of the search (the final check is extra).
     n_global : how many of them are the global Sobol stage.
@@ -348,11 +306,12 @@ def tune(
     seed : noise seed, default the scenario's ``simulation.seed``.
     search_seed : seeds the Sobol scrambling and the local draws.
     jobs : worker processes.
-    spaces : the search spaces (default :data:`SPACES`; :data:`POOL_SPACES` for the pool set).
+    spaces : the search spaces (default :func:`search_spaces`; ``search_spaces(pool=True)``
+        for the pool set).
     """
     from scipy.stats import qmc  # scipy.stats takes ~0.5 s to import; only a search needs it
 
-    spaces = SPACES if spaces is None else spaces
+    spaces = search_spaces() if spaces is None else spaces
     if kind not in spaces:
         raise ConfigError(f"no search space for {kind!r}; valid: {sorted(spaces)}")
     if not (isinstance(budget, int) and budget > n_global >= 2 and rounds >= 1):
@@ -517,25 +476,16 @@ def controller_toml(table: dict, comments: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-_UNITS = {
-    "dtde": {"Mbar_prime": "kg/s, kg m²/s (M' = M/T)", "K_P": "1/s", "K_D": "-"},
-    "tdc": {"Mbar": "kg, kg m²", "K_P": "1/s²", "K_D": "1/s"},
-    "tde": {"Mbar": "kg, kg m²", "K_P": "1/s²", "K_D": "1/s", "accel_cutoff_hz": "Hz"},
-    "pid": {"K_p": "N/m, N m/rad", "K_i": "N/(m s), N m/(rad s)", "K_d": "N s/m, N m s/rad"},
-    "ctc": {"K_P": "1/s²", "K_D": "1/s"},
-    "smc": {"Lambda": "1/s", "K": "N s/m, N m s/rad", "rho": "N, N m", "c": "s/m, s/rad"},
-}
-
-
-#: The gain sets this module tunes: tuning scenario, search spaces, sensing conditions,
+#: The gain sets this module tunes: tuning scenario, which bounds (:func:`search_spaces`),
+#: sensing conditions,
 #: file suffix (``gains/tuned-<kind><suffix>.toml``) and what the set is for.
 SETS = {
-    "pool": dict(scenario="pool-tuning", spaces=POOL_SPACES, conditions=(None,), suffix="-pool",
+    "pool": dict(scenario="pool-tuning", pool_bounds=True, conditions=(None,), suffix="-pool",
                  doc="the like-for-like set: tuned on `pool-tuning` with the pool vehicle's "
                      "actuators and sensors"),
-    "robust": dict(scenario="tuning", spaces=SPACES, conditions=(None, 1.0), suffix="",
+    "robust": dict(scenario="tuning", pool_bounds=False, conditions=(None, 1.0), suffix="",
                    doc="paper-sim's plant, unlimited actuators, perfect sensing + 1x pool noise"),
-    "clean": dict(scenario="tuning", spaces=SPACES, conditions=(None,), suffix="-clean",
+    "clean": dict(scenario="tuning", pool_bounds=False, conditions=(None,), suffix="-clean",
                   doc="limit case: paper-sim's plant, unlimited actuators, perfect sensing"),
 }  # fmt: skip
 
@@ -545,7 +495,7 @@ def tuned_scenario_text(
 ) -> str:
     """The tuning scenario's text with its ``[controller]`` replaced by ``res``'s gains."""
     table = dict(res.table)
-    if res.kind in ("ctc", "smc"):
+    if catalog.controller(res.kind).uses_model:
         table["model_error"] = {"added_mass": 1.0, "damping": 1.0, "link_mass": 1.0}
     row = ("dtde-tuned" if res.kind == "dtde" else res.kind) + suffix
     sensing = {
@@ -584,7 +534,7 @@ def tuned_scenario_text(
         ' set)"',
         body, count=1, flags=re.M,
     )  # fmt: skip
-    ctrl = controller_toml(table, _UNITS.get(res.kind))
+    ctrl = controller_toml(table, dict(catalog.controller(res.kind).units))
     pat = re.compile(r"^\[controller\].*?(?=^\[(?!controller)[^\]]+\][ \t]*(#.*)?$)", re.M | re.S)
     if not pat.search(body):
         raise ConfigError("tuning scenario text has no [controller] table followed by another")
@@ -607,16 +557,19 @@ MODEL_ERROR_RANGE = 0.25
 EQ25_GAIN = (0.0, 0.0, 20.0, 20.0, 1.0, 1.0, 1.0, 0.5, 0.05)
 #: The held-out conditions: name -> (number of runs, first seed).
 EVAL_CONDITIONS = {"seeds": (4, 0), "model": (6, 100), "eq25": (4, 200)}
-#: The rows of the comparison: label -> gain set (None: the scenario's own DTDE).
-EVAL_ROWS = {
-    "dtde (paper gains)": None,
-    "dtde-tuned": "tuned-dtde-pool",
-    "tdc": "tuned-tdc-pool",
-    "tde": "tuned-tde-pool",
-    "pid": "tuned-pid-pool",
-    "ctc": "tuned-ctc-pool",
-    "smc": "tuned-smc-pool",
-}
+
+
+def eval_rows() -> dict[str, str | None]:
+    """The rows of the held-out comparison: label -> gain set (None: the scenario's own DTDE).
+
+    The paper's DTDE gains, the tuned DTDE, and every baseline law with a search space
+    (``SPEC.baseline`` and ``SPEC.tuning``) with its pool set ``tuned-<kind>-pool``.
+    """
+    rows: dict[str, str | None] = {"dtde (paper gains)": None, "dtde-tuned": "tuned-dtde-pool"}
+    for kind, spec in catalog.specs("controller").items():
+        if spec.baseline and spec.tuning is not None:
+            rows[kind] = f"tuned-{kind}-pool"
+    return rows
 
 
 def model_error_overrides(rng: np.random.Generator, spread: float = MODEL_ERROR_RANGE) -> list[str]:
@@ -649,7 +602,7 @@ def held_out_setup(table: dict, overrides: list[str], base: list[str] = ()):
     model-based law keeps the *nominal* model when ``overrides`` change the plant.
     """
     nominal = load_scenario(EVAL_SCENARIO, list(base))
-    cfg = controller_kinds()[table["kind"]][0].model_validate(table)
+    cfg = catalog.controller(table["kind"]).config.model_validate(table)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         setup = build(nominal.model_copy(update={"controller": cfg}))
@@ -724,7 +677,7 @@ def evaluate(
     from the shipped sets. Returns ``{"rows": {label: {"gains": ...,
     "runs": {cond: [...]}, "summary": {cond|"all": {metric: {mean, std, worst}}}}}, ...}``.
     """
-    rows = EVAL_ROWS if rows is None else rows
+    rows = eval_rows() if rows is None else rows
     conditions = EVAL_CONDITIONS if conditions is None else conditions
     say = log or (lambda s: None)
     rng = np.random.default_rng(seed)

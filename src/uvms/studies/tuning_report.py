@@ -13,8 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..framework import catalog
 from ..io import atomic_write_text
-from .tuning import DOF_ORDER, POOL_SPACES
+from .tuning import DOF_ORDER, search_spaces
 
 _ROW_KIND = {"dtde (paper gains)": "dtde", "dtde-tuned": "dtde"}
 _METRIC_HEAD = {
@@ -36,13 +37,14 @@ def _gain_rows(summary: dict, dofs=range(9), marks=True) -> list[str]:
     lines = []
     for kind, res in summary.items():
         ctrl = res["controller"]
+        param_of = catalog.controller(kind).tuning.param_of  # search parameter -> gain key
         bound = res.get("on_bound") or _on_bound_from_theta(res)
         for key, val in ctrl.items():
             if not isinstance(val, list) or key == "controlled":
                 continue
             cells = []
             for i in dofs:
-                hit = [h for h in bound[i] if _PARAM_OF.get((kind, h.split()[0])) == key]
+                hit = [h for h in bound[i] if param_of.get(h.split()[0]) == key]
                 cells.append(_g(val[i]) + (" (b)" if marks and hit else ""))
             lines.append(f"| {kind} | {key} | " + " | ".join(cells) + " |")
     return lines
@@ -57,17 +59,6 @@ def _on_bound_from_theta(res: dict, tol: float = 0.01) -> list[list[str]]:
              strict=True) if x <= tol or x >= 1 - tol] for row in u]  # fmt: skip
 
 
-#: which table entry a search parameter mostly sets (to mark gains whose parameter is on a bound)
-_PARAM_OF = {
-    ("dtde", "Mbar/m"): "Mbar_prime", ("dtde", "K_P"): "K_P", ("dtde", "K_D"): "K_D",
-    ("tdc", "Mbar/m"): "Mbar", ("tdc", "omega"): "K_P", ("tde", "Mbar/m"): "Mbar",
-    ("tde", "omega"): "K_P", ("tde", "f_c"): "accel_cutoff_hz", ("pid", "kappa"): "K_p",
-    ("pid", "omega"): "K_d", ("pid", "beta"): "K_i", ("ctc", "omega"): "K_P",
-    ("ctc", "zeta"): "K_D", ("smc", "Lambda"): "Lambda", ("smc", "K/m"): "K",
-    ("smc", "rho/m"): "rho", ("smc", "c"): "c",
-}  # fmt: skip
-
-
 def _eval_table(ev: dict, group: str = "all") -> list[str]:
     cols = list(_METRIC_HEAD)
     lines = [
@@ -77,7 +68,7 @@ def _eval_table(ev: dict, group: str = "all") -> list[str]:
     for label, row in ev["rows"].items():
         sm = row["summary"][group]
         kind = _ROW_KIND.get(label, label)
-        model = "plant model" if kind in ("ctc", "smc") else "none"
+        model = "plant model" if catalog.controller(kind).uses_model else "none"
         cells = []
         for c in cols:
             m = sm[c]
@@ -171,7 +162,7 @@ def write_report(
         "| controller | parameters per DOF (bounds) | map to gains |",
         "|---|---|---|",
     ]
-    for kind, sp in POOL_SPACES.items():
+    for kind, sp in search_spaces(pool=True).items():
         b = ", ".join(f"{n} ∈ [{lo:g}, {hi:g}]" for n, lo, hi in zip(sp.names, sp.lo, sp.hi,
                                                                   strict=True))  # fmt: skip
         L.append(f"| {kind} | {b} | {sp.doc} |")
@@ -233,11 +224,12 @@ def write_report(
         L += ["", f"Evaluation: {cpu / 60:.0f} min of simulation loop in total (run in 2 "
               "worker processes)."]  # fmt: skip
     L += ["", "## Regenerate", "", "```bash",
-          "uvms tune                 # pool set: tune (gains/tuned-<kind>-pool.toml,",
-          "                          # figures/tuning-pool.json), evaluate",
-          "                          # (figures/tuning-heldout.json), write this page",
-          "uvms tune --stage evaluate   # re-evaluate the shipped gains, rewrite page",
-          "uvms tune --stage report     # only rewrite this page from the JSON",
+          "uvms tune                    # pool set: tune, evaluate, write this page, all into",
+          "                             # a run directory (--out, default runs/tune-TIMESTAMP)",
+          "uvms tune --update-package   # the same, then copy the gain sets, the JSON records",
+          "                             # and this page into the source checkout",
+          "uvms tune --stage evaluate   # re-evaluate the shipped gains (rerun to resume)",
+          "uvms tune --stage report     # only this page, from the JSON records",
           "uvms tune --set clean        # the limit-case sets (below)",
           "uvms tune --set robust",
           "```", "",
@@ -249,7 +241,7 @@ def write_report(
         L += ["", "## Limit cases: paper-sim's plant, unlimited actuators", "",
               "Tuned on the `tuning` scenario (paper-sim's plant, T = 1 ms, a faster 15 s "
               "motion, Eq. (25) amplitudes at another frequency and onset), with the same cost "
-              "at T = 1 ms and the bounds of `uvms.studies.tuning.SPACES`. **Not** gains anyone "
+              "at T = 1 ms and the bounds in each law's `SPEC.tuning`. **Not** gains anyone "
               "could fly: the actuators there take any force, and the *clean* set (perfect "
               "sensing) ran to the top of its bounds (ctc ω = 1000 rad/s, smc Λ = 1000, PID K_p "
               "up to 2.4e8 N/m), the limit of sampled-data stability. The *robust* set adds a run "
