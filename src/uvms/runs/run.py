@@ -32,6 +32,8 @@ from ..sim.simulator import available_memory, format_bytes, memory_estimate
 from .rundir import RunDir, default_dir, deferred_sigint
 from .trajectory import column_specs, meta_json, trajectory_arrays, trajectory_meta, write_parquet
 
+# Start-up time: the figures (matplotlib) load only when a run draws them.
+
 
 @dataclass(frozen=True)
 class RunOutput:

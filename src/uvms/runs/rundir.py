@@ -38,6 +38,8 @@ from pathlib import Path
 from ..errors import ConfigError
 from ..io import atomic_write_json
 
+# fcntl is imported where the lock is taken (POSIX only; reading a run dir needs no lock).
+
 MANIFEST = "manifest.json"
 LOCK = ".uvms.lock"
 STATUSES = ("running", "complete", "failed", "interrupted")

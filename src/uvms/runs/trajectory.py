@@ -26,6 +26,8 @@ from ..errors import ConfigError
 from ..io import atomic_write_with
 from ..model.params import DOF_NAMES, DOF_UNITS
 
+# Start-up time: pyarrow and scipy.io load only when a file of theirs is written or read.
+
 #: ξ's components, SNAME names: body-frame u, v, w, r and the joint rates
 XI_NAMES = ("u", "v", "w", "r", "dq1", "dq2", "dq3", "dq4", "dq5")
 

@@ -34,6 +34,8 @@ from .figures import sweep_figures
 from .spec import Run, SweepPlan, expand, load_spec
 from .table import read_rows, row_for, write_table
 
+# Start-up time: dask.distributed (also behind ._plugin) and tqdm load only when a sweep runs.
+
 __all__ = ["SweepOutcome", "default_workers", "run_sweep", "run_tasks"]
 
 #: Rows with these statuses are final; ``error`` rows (a lost worker, a bug) are retried.

@@ -42,6 +42,8 @@ from ...sim.batch import BatchRun, batchable, simulate_batch
 from ...sim.simulator import memory_estimate
 from .spec import toml_value
 
+# Start-up time: distributed is imported only on a Dask worker.
+
 __all__ = ["run_batch", "run_task", "warm_up"]
 
 _WARM: set[tuple] = set()

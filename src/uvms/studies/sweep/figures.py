@@ -25,6 +25,8 @@ from ...errors import ConfigError
 from ...io import atomic_savefig
 from .table import read_table
 
+# Start-up time: matplotlib loads only when a figure is drawn.
+
 __all__ = ["DEFAULT_METRICS", "summary_rows", "format_summary", "sweep_figures"]
 
 #: Headline metrics when the sweep file names none: end effector, effort smoothness.

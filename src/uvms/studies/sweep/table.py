@@ -25,6 +25,8 @@ import numpy as np
 from ...io import _tmp_in
 from .spec import toml_value
 
+# Start-up time: pyarrow loads only when the table is written or read.
+
 __all__ = ["flatten_metrics", "read_table", "row_for", "write_table"]
 
 _SKIP = {"scenario", "dof_names", "units", "controlled", "warnings", "printed_tables",
