@@ -364,7 +364,7 @@ def _rigid_mass_diag(model_file, q_arm):
 
 
 def test_scenario_gains_are_stable_for_the_plant_and_twice_its_inertia(scenario, model_file):
-    from uvms.analysis.stability import spectral_radius
+    from uvms.stability.linear import spectral_radius
 
     c = scenario["controller"]
     T = c["T"]

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from _helpers import random_state
 
-from uvms.analysis.stability import closed_loop_matrix, simulate_linear, zoh_plant
 from uvms.control.base import Actuation
 from uvms.control.ctc import CTC, model_with_error
 from uvms.control.pid import PID
@@ -16,6 +15,7 @@ from uvms.control.tde import TDE
 from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, run_setup, validate
 from uvms.scenarios.schema import controller_kinds
+from uvms.stability.linear import closed_loop_matrix, simulate_linear, zoh_plant
 
 ONES = [1.0] * 9
 TABLES = {
@@ -165,7 +165,7 @@ def test_tdc_matches_its_analytic_discrete_closed_loop():
 
 def test_tdc_diverges_where_the_analytic_loop_does():
     m, d, T, kp, kd = 40.0, 0.0, 0.01, 16.0, 8.0
-    bound = 2 * m / (1 + kd * T / 2)  # tdc on a pure mass (uvms.analysis.stability)
+    bound = 2 * m / (1 + kd * T / 2)  # tdc on a pure mass (uvms.stability.linear)
     for Mbar, grows in ((0.97 * bound, False), (1.03 * bound, True)):
         ctl = TDC(T, _only(2, Mbar), _only(2, kp), _only(2, kd), controlled=np.arange(9) == 2)
         x = _one_dof_loop(ctl, m, d, T, np.array([0.1, 0.0, 0.0, 0.0]), 600)

@@ -1,4 +1,4 @@
-"""Cross-checks of the exact per-DOF sampled-data analysis (uvms.analysis.stability)."""
+"""Cross-checks of the exact per-DOF sampled-data analysis (uvms.stability.linear)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
-from uvms.analysis import stability as sa
 from uvms.errors import ConfigError, PhysicsError, ShapeError
+from uvms.stability import linear as sa
 
 # The paper's Section IV gains and the illustrative per-DOF inertia/damping.
 T_PAPER = 1e-3

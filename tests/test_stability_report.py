@@ -9,12 +9,12 @@ import warnings
 import numpy as np
 import pytest
 
-from uvms.analysis import stability as sa
-from uvms.analysis import stability_report as sr
-from uvms.analysis import stability_validation as sv
 from uvms.cli import main
 from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, validate
+from uvms.stability import linear as sa
+from uvms.stability import report as sr
+from uvms.stability import validation as sv
 
 X, Q2 = 0, 5
 

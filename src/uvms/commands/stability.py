@@ -4,7 +4,7 @@ Prints a per-DOF table (the paper's Eq. (22) and Eq. (14) as published, the
 exact sampled-data loop's spectral radius for dtde/tdc/tde, margins, the
 damping each law needs) and writes ``stability.json`` and the stability maps
 into the output directory. ``--validate`` adds nonlinear 9-DOF simulations at
-points on both sides of every predicted boundary (:mod:`uvms.analysis.stability_report`).
+points on both sides of every predicted boundary (:mod:`uvms.stability.report`).
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def _speed(text: str):
 
 
 def _laws(text: str) -> list[str]:
-    from ..analysis.stability import LAWS
+    from ..stability.linear import LAWS
 
     laws = [s.strip() for s in text.split(",") if s.strip()]
     bad = [s for s in laws if s not in LAWS]
@@ -151,7 +151,7 @@ def _single_threaded_blas() -> None:
 def cmd_stability(args) -> int:
     _single_threaded_blas()
     from .. import __version__
-    from ..analysis import stability_report as sr
+    from ..stability import report as sr
 
     speed = _speed(args.speed)
     laws = _laws(args.laws)
@@ -187,9 +187,9 @@ def cmd_stability(args) -> int:
 
 def _analyse_into(args, report, laws, out, rd, t0) -> int:
     from .. import __version__
-    from ..analysis import stability_report as sr
-    from ..analysis import stability_validation as sv
     from ..io import atomic_write_json, git_revision
+    from ..stability import report as sr
+    from ..stability import validation as sv
 
     validation = None
     if args.validate:

@@ -35,7 +35,7 @@ lengths and masses. Everything hydrodynamic is our documented choice:
   joint whose only damping is quadratic drag has no linear damping at rest,
   and the published law acts like PI on position (docs/paper-reading.md), which needs
   linear damping d > M_ii·K_P/(1+K_D) to be stable at all (derived and
-  checked in :mod:`uvms.analysis.stability`). For q2 with Section IV's gains
+  checked in :mod:`uvms.stability.linear`). For q2 with Section IV's gains
   that bound is ≈ 1.9 N·m·s/rad. We default to 3 N·m·s/rad on joints 1–4
   (the order of a small gearmotor's output damping through a high-ratio
   planetary gear) and 0.01 on the light wrist-roll joint 5.

@@ -1,6 +1,6 @@
 r"""Stability of a scenario's loop: the paper's conditions, the exact loop, maps, validation.
 
-:mod:`uvms.analysis.stability` analyses one linear DOF. This module applies it
+:mod:`uvms.stability.linear` analyses one linear DOF. This module applies it
 to a built scenario (:class:`uvms.scenarios.loader.RunSetup`):
 
 1. **The paper's conditions, as published**, per DOF: Eq. (22),
@@ -15,10 +15,10 @@ to a built scenario (:class:`uvms.scenarios.loader.RunSetup`):
    and each law (dtde, tdc, tde) give ρ(A_cl), the margins by which M̄, K_P
    or K_D can be scaled before ρ = 1, and the damping each law needs.
    A coupled loop of all DOFs with the full M(ζ) is computed beside it
-   (:func:`uvms.analysis.stability.coupled_closed_loop_matrix`).
+   (:func:`uvms.stability.linear.coupled_closed_loop_matrix`).
 3. **Maps** of ρ over (M̄/M_ii, T) and (K_P, K_D) for a chosen DOF
    (:func:`plot_maps`).
-4. **Validation** is in :mod:`uvms.analysis.stability_validation`: the full
+4. **Validation** is in :mod:`uvms.stability.validation`: the full
    nonlinear 9-DOF simulation at points on both sides of every predicted
    boundary.
 
@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from . import stability as sa
+from . import linear as sa
 
 __all__ = [
     "DEFAULT_FC",
@@ -123,7 +123,7 @@ class LawGains:
     source: str
 
     def kw(self, i: int) -> dict:
-        """Keyword arguments of DOF ``i`` for :mod:`uvms.analysis.stability` functions."""
+        """Keyword arguments of DOF ``i`` for :mod:`uvms.stability.linear` functions."""
         return dict(
             Mbar=float(self.Mbar[i]),
             K_P=float(self.K_P[i]),
@@ -427,7 +427,7 @@ class LawStability:
         ln(ρ)/T, 1/s: the slowest mode's growth (> 0) or decay (< 0) rate.
     rho_trajectory_max : float
         Largest ρ over the reference samples (frozen-time: M_ii(t), d(t)).
-    margins : :class:`uvms.analysis.stability.Margins` or None
+    margins : :class:`uvms.stability.linear.Margins` or None
         Scale factors on M̄, K_P, K_D before ρ = 1 (None if not computed).
     d_needed : float
         Smallest damping with ρ < 1, everything else fixed (controller
@@ -448,7 +448,7 @@ class PIEquivalent:
     Attributes
     ----------
     Kp_eq, Ki_eq : float
-        :func:`uvms.analysis.stability.equivalent_pi_gains`, N/m and N/(m·s)
+        :func:`uvms.stability.linear.equivalent_pi_gains`, N/m and N/(m·s)
         (N·m/rad, N·m/(rad·s)).
     d_needed : float
         Routh–Hurwitz bound m K_P/(1 + K_D).
@@ -907,7 +907,7 @@ def _fmt(x: float, spec: str = ".3g") -> str:
 def format_summary(report: StabilityReport, validation=None) -> str:
     """A readable plain-text summary: the paper's conditions, ρ, margins, damping.
 
-    ``validation`` (a :class:`uvms.analysis.stability_validation.Validation`)
+    ``validation`` (a :class:`uvms.stability.validation.Validation`)
     appends its table.
     """
     T = report.T
@@ -1070,7 +1070,7 @@ def plot_maps(
     out_dir : str or Path
         Created if missing; files are written atomically.
     laws : sequence of str
-    validation : :class:`uvms.analysis.stability_validation.Validation`, optional
+    validation : :class:`uvms.stability.validation.Validation`, optional
         Its runs on ``dof`` are drawn on the maps.
     dpi : int
     resolution : float

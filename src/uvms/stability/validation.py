@@ -1,6 +1,6 @@
 """Nonlinear validation of the per-DOF stability predictions.
 
-:mod:`uvms.analysis.stability_report` predicts, per DOF, whether the exact
+:mod:`uvms.stability.report` predicts, per DOF, whether the exact
 sampled-data loop is stable (ρ < 1). This module checks the predictions
 against the full nonlinear 9-DOF simulation:
 
@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from . import stability as sa
-from .stability_report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt, _law_kw
+from . import linear as sa
+from .report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt, _law_kw
 
 __all__ = [
     "CRITERION",

@@ -1,0 +1,1 @@
+"""Stability of the sampled loop: the exact linear analysis, a scenario's report, validation."""
