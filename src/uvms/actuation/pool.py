@@ -29,7 +29,7 @@ import numba as nb
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from ..framework.forms import ACT_POOL, plain_form
+from ..framework.forms import ACT_I_FAILED, ACT_POOL, PoolActuationArrays, plain_form
 from ..framework.specs import ActuationSpec
 from ..framework.stages import Actuation
 from ..model.files import read
@@ -184,11 +184,11 @@ class PoolActuation(Actuation):
         c = [np.array(x, dtype=float, order="C") for x in (
             self.K_w, self._filt_a, al.B_pinv, al.B, al._lo, al._hi, fa.B_pinv, fa.B, fa._lo,
             fa._hi, self._kv, self._vlim)]  # fmt: skip
-        return (ai, af, c[0], c[1], filt_y, *c[2:10], state.thrust, c[10], c[11])
+        return PoolActuationArrays(ai, af, c[0], c[1], filt_y, *c[2:10], state.thrust, c[10], c[11])
 
     def compiled_done(self, state, arrays):
         """Write the compiled loop's failure switch back into ``state``."""
-        if arrays[0][2] and not state.failed_now:
+        if arrays.ai[ACT_I_FAILED] and not state.failed_now:
             state.allocator = self._failed_alloc
             state.failed_now = True
 

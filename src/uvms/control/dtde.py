@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import PhysicsError, ShapeError, StabilityConditionError
 from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
-from ..framework.forms import CTRL_DTDE, dtde_form, state_array
+from ..framework.forms import CTRL_DTDE, DTDE_LAYOUT
 from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .kinematics import jinv_apply, zeta_dot_v
@@ -210,12 +210,13 @@ class DTDE(Controller):
         """Eq. (11) for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not DTDE.step:
             return None
-        return dtde_form(self._vt, self._pred, self.controlled, self.T, self.Mbar_prime,
-                         self.K_P, self.K_D)  # fmt: skip
+        return DTDE_LAYOUT.pack(self._vt, self._pred, self.controlled, self.T,
+                                Mbar_prime=self.Mbar_prime, K_P=self.K_P,
+                                K_D=self.K_D)  # fmt: skip
 
     def compiled_state(self, state):
         """DTDE keeps no state."""
-        return state_array()
+        return DTDE_LAYOUT.pack_state()
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)

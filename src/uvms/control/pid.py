@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import PhysicsError
 from ..framework.config import Mask, NonNegFloat, PosFloat, PosFloatOrInf, Strict, per_dof
-from ..framework.forms import CTRL_PID, law_form, state_array
+from ..framework.forms import CTRL_PID, PID_LAYOUT
 from ..framework.specs import ControllerSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
@@ -145,12 +145,13 @@ class PID(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not PID.step:
             return None
-        return law_form(CTRL_PID, self._vt, 0, self.controlled, self.T, self.K_p, self.K_i,
-                        self.K_d, self._kaw, self.integral_limit)  # fmt: skip
+        return PID_LAYOUT.pack(self._vt, 0, self.controlled, self.T, K_p=self.K_p, K_i=self.K_i,
+                               K_d=self.K_d, kaw=self._kaw,
+                               integral_limit=self.integral_limit)  # fmt: skip
 
     def compiled_state(self, state):
         """I(k−1) and τ_c(k−1), as :meth:`reset` gave them."""
-        return state_array(state.integral, state.tau_c)
+        return PID_LAYOUT.pack_state(integral=state.integral, tau_c=state.tau_c)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)

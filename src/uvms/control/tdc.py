@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import PhysicsError, ShapeError
 from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
-from ..framework.forms import CTRL_TDC, law_form, state_array
+from ..framework.forms import CTRL_TDC, TDC_LAYOUT
 from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
@@ -169,12 +169,12 @@ class TDC(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not TDC.step:
             return None
-        return law_form(CTRL_TDC, self._vt, 0, self.controlled, self.T, self.Mbar, self.K_P,
-                        self.K_D)  # fmt: skip
+        return TDC_LAYOUT.pack(self._vt, 0, self.controlled, self.T, Mbar=self.Mbar, K_P=self.K_P,
+                               K_D=self.K_D)  # fmt: skip
 
     def compiled_state(self, state):
         """ξ(k−1), as :meth:`reset` gave it."""
-        return state_array(state.xi_prev)
+        return TDC_LAYOUT.pack_state(xi_prev=state.xi_prev)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)

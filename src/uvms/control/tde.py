@@ -50,7 +50,7 @@ from ..framework.config import (
     nonnegative_gains,
     per_dof,
 )
-from ..framework.forms import CTRL_TDE, law_form, state_array
+from ..framework.forms import CTRL_TDE, TDE_LAYOUT
 from ..framework.specs import ControllerSpec, LinearSpec, TuningSpace
 from .base import Controller
 from .dtde import _diag, _vehicle_type
@@ -122,12 +122,12 @@ class TDE(Controller):
         """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
         if type(self).step is not TDE.step:
             return None
-        return law_form(CTRL_TDE, self._vt, 0, self.controlled, self.T, self.Mbar, self.K_P,
-                        self.K_D, self.alpha)  # fmt: skip
+        return TDE_LAYOUT.pack(self._vt, 0, self.controlled, self.T, Mbar=self.Mbar, K_P=self.K_P,
+                               K_D=self.K_D, alpha=self.alpha)  # fmt: skip
 
     def compiled_state(self, state):
         """ξ(k−1) and â(k−1), as :meth:`reset` gave them."""
-        return state_array(state.xi_prev, state.a_hat)
+        return TDE_LAYOUT.pack_state(xi_prev=state.xi_prev, a_hat=state.a_hat)
 
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)

@@ -5,10 +5,15 @@ A stage that the compiled loop (:mod:`uvms.sim.compiled`) can run gives a
 the stage kind and two flat parameter buffers (int64, float64), so one
 compiled loop serves every run without a compilation per parameter set.
 
-Controllers share one layout, ``ints = [vt, pred, controlled_0..n-1]`` and
-``floats = [T, p0(n), p1(n), ...]`` (:func:`law_form`), and keep their state in
-one float array (:func:`state_array`: the arrays of the state ``reset``
-returned, laid end to end).
+Controllers share one buffer shape, ``ints = [vt, pred, controlled_0..n-1]``
+and ``floats = [T, <one (n,) vector per parameter>]``, and keep their state in
+one float array (the arrays of the state ``reset`` returned, laid end to end).
+Each law names its slots in a :class:`LawLayout` (:data:`DTDE_LAYOUT`, ...):
+the controller packs by name (``LAYOUT.pack(..., K_P=...)``) and the loop reads
+by name (``law_vector(floats, n, DTDE_K_P)``), so no slot number is written
+twice. The sensing and actuation arrays and ``run_steps``' arguments are named
+tuples (:class:`PoolSensingArrays`, :class:`PoolActuationArrays`,
+:class:`LoopArgs`, ...), which numba reads by field name.
 
 This module imports no stage and no loop: stages pack their forms with it,
 the loop reads them.
@@ -18,6 +23,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 
 CTRL_DTDE = 1
@@ -50,9 +56,70 @@ def law_form(code: int, vt: int, pred: int, controlled, T: float, *params) -> Fo
     return Form(code, cib, cfb)
 
 
+class LawLayout(NamedTuple):
+    """The named slots of a law's compiled form.
+
+    ``params``: one (n,) vector each in ``floats`` after T, in this order;
+    ``state``: one (n,) vector each in the state array, in this order.
+    """
+
+    code: int
+    params: tuple[str, ...]
+    state: tuple[str, ...] = ()
+
+    def pack(self, vt: int, pred: int, controlled, T: float, **params) -> Form:
+        """The form, with every parameter given by name (exactly those of ``params``)."""
+        if set(params) != set(self.params):
+            raise TypeError(f"law code {self.code} packs {list(self.params)}, got {sorted(params)}")
+        return law_form(self.code, vt, pred, controlled, T, *(params[k] for k in self.params))
+
+    def pack_state(self, **arrays) -> np.ndarray:
+        """The state array, every vector given by name (exactly those of ``state``)."""
+        if set(arrays) != set(self.state):
+            raise TypeError(f"law code {self.code} keeps {list(self.state)}, got {sorted(arrays)}")
+        return state_array(*(arrays[k] for k in self.state))
+
+    def slot(self, name: str) -> int:
+        """The index of parameter ``name`` (its vector is ``law_vector(floats, n, slot)``)."""
+        return self.params.index(name)
+
+    def state_slot(self, name: str) -> int:
+        """The index of state vector ``name`` (``state_vector(state, n, slot)``)."""
+        return self.state.index(name)
+
+
+DTDE_LAYOUT = LawLayout(CTRL_DTDE, ("Mbar_prime", "K_P", "K_D"))
+TDC_LAYOUT = LawLayout(CTRL_TDC, ("Mbar", "K_P", "K_D"), ("xi_prev",))
+TDE_LAYOUT = LawLayout(CTRL_TDE, ("Mbar", "K_P", "K_D", "alpha"), ("xi_prev", "a_hat"))
+#: kaw = T/T_t (tracking anti-windup), integral_limit = bound on the integral
+PID_LAYOUT = LawLayout(CTRL_PID, ("K_p", "K_i", "K_d", "kaw", "integral_limit"),
+                       ("integral", "tau_c"))  # fmt: skip
+
+# slot numbers as module constants: numba freezes them into the compiled loop
+DTDE_MBAR_PRIME, DTDE_K_P, DTDE_K_D = (DTDE_LAYOUT.slot(k) for k in DTDE_LAYOUT.params)
+TDC_MBAR, TDC_K_P, TDC_K_D = (TDC_LAYOUT.slot(k) for k in TDC_LAYOUT.params)
+(TDC_XI_PREV,) = (TDC_LAYOUT.state_slot(k) for k in TDC_LAYOUT.state)
+TDE_MBAR, TDE_K_P, TDE_K_D, TDE_ALPHA = (TDE_LAYOUT.slot(k) for k in TDE_LAYOUT.params)
+TDE_XI_PREV, TDE_A_HAT = (TDE_LAYOUT.state_slot(k) for k in TDE_LAYOUT.state)
+PID_K_P, PID_K_I, PID_K_D, PID_KAW, PID_ILIM = (PID_LAYOUT.slot(k) for k in PID_LAYOUT.params)
+PID_INTEGRAL, PID_TAU_C = (PID_LAYOUT.state_slot(k) for k in PID_LAYOUT.state)
+
+
+@nb.njit(cache=True)
+def law_vector(floats, n, slot):
+    """Parameter vector ``slot`` (n,) of a law's ``floats`` (a view)."""
+    return floats[1 + slot * n : 1 + (slot + 1) * n]
+
+
+@nb.njit(cache=True)
+def state_vector(state, n, slot):
+    """State vector ``slot`` (n,) of a law's state array (a view)."""
+    return state[slot * n : (slot + 1) * n]
+
+
 def dtde_form(vt: int, pred: int, controlled, T: float, mbar_p, kp, kd) -> Form:
     """The DTDE compiled form."""
-    return law_form(CTRL_DTDE, vt, pred, controlled, T, mbar_p, kp, kd)
+    return DTDE_LAYOUT.pack(vt, pred, controlled, T, Mbar_prime=mbar_p, K_P=kp, K_D=kd)
 
 
 def state_array(*arrays) -> np.ndarray:
@@ -71,21 +138,147 @@ def plain_form(code: int) -> Form:
     return Form(code, _EMPTY_I, _EMPTY_F)
 
 
-def perfect_arrays(n: int):
+class PoolSensingArrays(NamedTuple):
+    """What :func:`uvms.sensing.pool.pool_measure` works on (shared with the stage's state).
+
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop]; ``block`` the noise
+    block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
+    ``idx`` the measured channels whose velocity is estimated; ``measured`` (9,) 0/1;
+    ``last_valid``, ``prev``, ``v``, ``gap`` the held readings and filter state;
+    ``a``, ``b`` the filter coefficients; ``drop`` (N, len(idx)) the dropout mask;
+    ``xm`` the measured ξ (out).
+    """
+
+    si: np.ndarray
+    block: np.ndarray
+    res: np.ndarray
+    inv_res: np.ndarray
+    idx: np.ndarray
+    measured: np.ndarray
+    last_valid: np.ndarray
+    prev: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    gap: np.ndarray
+    drop: np.ndarray
+    xm: np.ndarray
+
+
+class PoolActuationArrays(NamedTuple):
+    """What :func:`uvms.actuation.pool._apply_pinv` works on (shared with the stage's state).
+
+    ``ai`` = [use_filter, anti_windup, failed_now] (:data:`ACT_I_FILTER`, ...); ``af`` =
+    [deadband N, lag, t_fail s] (:data:`ACT_F_DEADBAND`, ...); the allocator's pseudo-inverse,
+    B and thrust bounds (N) before and after the failure; ``thrust`` (n_thr,) N; ``k_v``
+    N·m per V and ``v_lim`` V of the joint drives.
+    """
+
+    ai: np.ndarray
+    af: np.ndarray
+    K_w: np.ndarray
+    filt_a: np.ndarray
+    filt_y: np.ndarray
+    B_pinv: np.ndarray
+    B: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    failed_B_pinv: np.ndarray
+    failed_B: np.ndarray
+    failed_lo: np.ndarray
+    failed_hi: np.ndarray
+    thrust: np.ndarray
+    k_v: np.ndarray
+    v_lim: np.ndarray
+
+
+ACT_I_FILTER, ACT_I_ANTI_WINDUP, ACT_I_FAILED = 0, 1, 2
+ACT_F_DEADBAND, ACT_F_LAG, ACT_F_T_FAIL = 0, 1, 2
+
+
+def perfect_arrays(n: int) -> PoolSensingArrays:
     """Placeholder sensing arrays (same types as the pool's) for SENS_PERFECT."""
     z_i = np.zeros(5, dtype=np.int64)
     f0 = np.zeros(0)
     i0 = np.zeros(0, dtype=np.int64)
-    return (z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,
-            np.zeros((0, 0), dtype=np.bool_), np.zeros(n))  # fmt: skip
+    return PoolSensingArrays(z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,
+                             np.zeros((0, 0), dtype=np.bool_), np.zeros(n))  # fmt: skip
 
 
-def direct_arrays():
+def direct_arrays() -> PoolActuationArrays:
     """Placeholder actuation arrays (same types as the pool's) for ACT_DIRECT."""
     f0 = np.zeros(0)
     m0 = np.zeros((0, 4))
-    return (np.zeros(3, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0, f0, m0,
-            m0.T.copy(), f0, f0, m0, m0.T.copy(), f0, f0, f0, f0, f0)  # fmt: skip
+    return PoolActuationArrays(np.zeros(3, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0,
+                               f0, m0, m0.T.copy(), f0, f0, m0, m0.T.copy(), f0, f0, f0, f0,
+                               f0)  # fmt: skip
+
+
+class PlantArgs(NamedTuple):
+    """The plant step: integrator code, substeps, packed plant (``UVMS.packed``), limit."""
+
+    method: int
+    substeps: int
+    ints: np.ndarray
+    floats: np.ndarray
+    limit: float
+
+
+class LoopState(NamedTuple):
+    """The true state ζ, ξ (n,), τ(k−1) as fed back (n,), ``done[0]`` = steps completed."""
+
+    zeta: np.ndarray
+    xi: np.ndarray
+    tau_fb: np.ndarray
+    done: np.ndarray
+
+
+class ChunkInputs(NamedTuple):
+    """One chunk's reference (m, 3, n) and external force (m, 2·substeps + 1, n) from step
+    ``c0``; every step's period (N,) and start time (N,), s."""
+
+    c0: int
+    ref: np.ndarray
+    dist: np.ndarray
+    periods: np.ndarray
+    t_grid: np.ndarray
+
+
+class LogArrays(NamedTuple):
+    """The log: rows k // every for k % every == 0; ``full_zeta`` every step if ``full``;
+    ``channels`` the actuation's (thrust, volts, wrench deficit) or empty."""
+
+    every: int
+    full: bool
+    zeta: np.ndarray
+    xi: np.ndarray
+    zeta_meas: np.ndarray
+    xi_meas: np.ndarray
+    tau_cmd: np.ndarray
+    tau_applied: np.ndarray
+    full_zeta: np.ndarray
+    thrust: np.ndarray
+    volts: np.ndarray
+    deficit: np.ndarray
+
+
+class ControllerArgs(NamedTuple):
+    """A controller's form and its state array."""
+
+    code: int
+    ints: np.ndarray
+    floats: np.ndarray
+    state: np.ndarray
+
+
+class SensingArgs(NamedTuple):
+    code: int
+    arrays: PoolSensingArrays
+
+
+class ActuationArgs(NamedTuple):
+    code: int
+    arrays: PoolActuationArrays
 
 
 def compiled_forms(controller, actuation, sensing):

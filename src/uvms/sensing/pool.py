@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
-from ..framework.forms import SENS_POOL, plain_form
+from ..framework.forms import SENS_POOL, PoolSensingArrays, plain_form
 from ..framework.specs import SensingSpec
 from .base import Sensing
 from .config import SensingConfig
@@ -196,20 +196,24 @@ class PoolSensing(Sensing):
         drop = state.drop if has_drop else np.zeros((0, self.idx.size), dtype=np.bool_)
         if vs.gap.shape != vs.prev.shape:
             vs.gap = np.zeros(vs.prev.shape)
-        return (si, ss.block, np.array(self._res, float), np.array(self._inv_res, float),
-                self.idx.astype(np.int64), self.sensors.measured.astype(np.int64), ss.last_valid,
-                vs.prev, vs.v, np.array(self.velocity.a, float), np.array(self.velocity._b, float),
-                vs.gap, np.ascontiguousarray(drop, dtype=np.bool_), state.xi)  # fmt: skip
+        return PoolSensingArrays(
+            si=si, block=ss.block, res=np.array(self._res, float),
+            inv_res=np.array(self._inv_res, float), idx=self.idx.astype(np.int64),
+            measured=self.sensors.measured.astype(np.int64), last_valid=ss.last_valid,
+            prev=vs.prev, v=vs.v, a=np.array(self.velocity.a, float),
+            b=np.array(self.velocity._b, float), gap=vs.gap,
+            drop=np.ascontiguousarray(drop, dtype=np.bool_), xm=state.xi,
+        )  # fmt: skip
 
     def compiled_refill(self, state, arrays, k):
         """Draw the noise block that starts at sample k; returns the updated ``arrays``."""
         self.sensors._refill(state.sensors, k)
-        arrays[0][2] = k
-        return (arrays[0], state.sensors.block, *arrays[2:])
+        arrays.si[2] = k
+        return arrays._replace(block=state.sensors.block)
 
     def compiled_done(self, state, arrays):
         """Write the compiled loop's counters back into ``state``."""
-        si = arrays[0]
+        si = arrays.si
         state.dropouts = int(si[3])
         state.velocity.started = bool(si[0])
         state.velocity.any_gap = bool(si[1])

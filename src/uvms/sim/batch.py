@@ -50,25 +50,27 @@ def batchable(controller, actuation=None, sensing=None) -> bool:
     )
     return (
         forms is not None
-        and forms[1][0] == compiled.ACT_DIRECT
-        and forms[2][0] == compiled.SENS_PERFECT
+        and compiled.Form(*forms[1]).code == compiled.ACT_DIRECT
+        and compiled.Form(*forms[2]).code == compiled.SENS_PERFECT
     )
 
 
 @nb.njit(cache=True, parallel=True)
-def _batch_steps(
-    k0, k1, c0, method, substeps, ib, fb, limit, active, zeta, xi, tau_fb, ref_c, dist_c,
-    periods, log_every, full, log_zeta, log_xi, log_zm, log_xm, log_cmd, log_app, full_zeta,
-    ccode, cib, cfb, cst, done, k_stop, status, t_grid, sen, act, ch,
-):  # fmt: skip
+def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
+                 t_grid, every, full, logs, full_zeta, ccode, cib, cfb, cst, k_stop, status,
+                 sen, act, ch):  # fmt: skip
+    """:func:`uvms.sim.compiled.run_steps` of every active run r (arrays indexed [r])."""
     for r in nb.prange(zeta.shape[0]):
         if active[r]:
             k_stop[r], status[r] = compiled.run_steps(
-                k0, k1, c0, method, substeps, ib, fb, limit, zeta[r], xi[r], tau_fb[r],
-                ref_c[r], dist_c[r], periods, log_every, full, log_zeta[r], log_xi[r],
-                log_zm[r], log_xm[r], log_cmd[r], log_app[r], full_zeta[r], ccode, cib[r],
-                cfb[r], cst[r], compiled.ACT_DIRECT, compiled.SENS_PERFECT, done[r], t_grid,
-                sen, act, ch, ch, ch,
+                k0, k1, plant,
+                compiled.LoopState(zeta[r], xi[r], tau_fb[r], done[r]),
+                compiled.ChunkInputs(c0, ref_c[r], dist_c[r], periods, t_grid),
+                compiled.LogArrays(every, full, logs[0][r], logs[1][r], logs[2][r], logs[3][r],
+                                   logs[4][r], logs[5][r], full_zeta[r], ch, ch, ch),
+                compiled.ControllerArgs(ccode, cib[r], cfb[r], cst[r]),
+                compiled.SensingArgs(compiled.SENS_PERFECT, sen),
+                compiled.ActuationArgs(compiled.ACT_DIRECT, act),
             )  # fmt: skip
 
 
@@ -188,6 +190,8 @@ def simulate_batch(
     messages = ["completed"] * nr
     ib, fb = plant.packed
     names = plant.dof_names
+    plant_args = compiled.PlantArgs(method, substeps, ib, fb, float(divergence_limit))
+    log_arrays = tuple(logs[k] for k in ("zeta", "xi", "zm", "xm", "cmd", "app"))
 
     t0 = time.perf_counter()
     for c0 in range(0, n_steps, chunk):
@@ -202,11 +206,9 @@ def simulate_batch(
         log_ref[:, r0 : r0 + n_sel] = ref_c[:, first::log_every]
         log_dist[:, r0 : r0 + n_sel] = -dist_c[:, first::log_every, 0]
         _batch_steps(
-            c0, c1, c0, method, substeps, ib, fb, float(divergence_limit), active, zeta, xi,
-            tau_fb, ref_c, dist_c, periods, log_every, full, logs["zeta"], logs["xi"],
-            logs["zm"], logs["xm"], logs["cmd"], logs["app"], full_zeta, forms[0][0], cib, cfb,
-            cst, done, k_stop, status, t_grid, compiled.perfect_arrays(n), compiled.direct_arrays(),
-            np.zeros((0, 0)),
+            c0, c1, plant_args, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
+            t_grid, log_every, full, log_arrays, full_zeta, forms[0][0], cib, cfb, cst, k_stop,
+            status, compiled.perfect_arrays(n), compiled.direct_arrays(), np.zeros((0, 0)),
         )  # fmt: skip
         for i in np.flatnonzero(active & (status != 0)):
             active[i] = False

@@ -9,21 +9,19 @@ trajectory; numba compiles a kernel into each caller, and fast-math
 each, so the last bits can differ: ``tests/test_compiled_loop.py`` holds
 them equal to 1e-12 of each array's scale.
 
-A compiled form is ``(code, ibuf, fbuf)``: an integer naming the law and two
-flat parameter buffers (int64, float64), so one compiled loop serves every
-run without a compilation per parameter set.
+A compiled form is a :class:`~uvms.framework.forms.Form` ``(code, ints,
+floats)``: an integer naming the law and two flat parameter buffers (int64,
+float64), so one compiled loop serves every run without a compilation per
+parameter set. Each law's slots are named by its
+:class:`~uvms.framework.forms.LawLayout`, packed by name in the controller and
+read by name here (``law_vector(floats, n, DTDE_K_P)``):
 
-Controllers (``Controller.compiled_form()``) share one layout,
-``ibuf = [vt, pred, controlled_0..n-1]`` and ``fbuf = [T, p0(n), p1(n), ...]``,
-and keep their state in one float array, ``Controller.compiled_state(state)``
-(a copy of the arrays of the state ``reset`` returned, laid end to end):
-
-* ``CTRL_DTDE`` — Eq. (11), :func:`uvms.control.dtde.dtde_law`: p = M̄', K_P,
+* ``CTRL_DTDE`` — Eq. (11), :func:`uvms.control.dtde.dtde_law`: M̄', K_P,
   K_D; no state.
-* ``CTRL_TDC`` — :func:`uvms.control.tdc.tdc_law`: p = M̄, K_P, K_D; state ξ(k−1).
-* ``CTRL_TDE`` — :func:`uvms.control.tde.tde_law`: p = M̄, K_P, K_D, α; state
+* ``CTRL_TDC`` — :func:`uvms.control.tdc.tdc_law`: M̄, K_P, K_D; state ξ(k−1).
+* ``CTRL_TDE`` — :func:`uvms.control.tde.tde_law`: M̄, K_P, K_D, α; state
   ξ(k−1), â(k−1).
-* ``CTRL_PID`` — :func:`uvms.control.pid.pid_law`: p = K_p, K_i, K_d, T/T_t,
+* ``CTRL_PID`` — :func:`uvms.control.pid.pid_law`: K_p, K_i, K_d, T/T_t,
   I limit; state I(k−1), τ_c(k−1).
 
 Sensing: ``SENS_PERFECT`` (the true state) or ``SENS_POOL``
@@ -33,8 +31,9 @@ by the stage's generator in Python). Actuation: ``ACT_DIRECT`` (the plant
 receives the command; it is also τ(k−1)) or ``ACT_POOL`` (Section III.D:
 filter, sign compensator, pseudo-inverse allocation with a thruster failure
 switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`).
-A stage with a compiled form provides ``compiled_arrays(state)`` (the arrays
-the compiled step works on, sharing the state ``reset`` gave) and
+A stage with a compiled form provides ``compiled_arrays(state)`` (the named
+arrays the compiled step works on, :class:`~uvms.framework.forms.PoolSensingArrays`
+or :class:`~uvms.framework.forms.PoolActuationArrays`, sharing the state ``reset`` gave) and
 ``compiled_done(state, arrays)`` (writes counters back).
 
 The loop runs a bounded range of steps per call (the simulator calls it in
@@ -56,89 +55,125 @@ from ..control.tde import tde_law
 # the vocabulary lives in the framework floor; re-exported for old import paths
 from ..framework.forms import (  # noqa: F401
     ACT_DIRECT,
+    ACT_F_DEADBAND,
+    ACT_F_LAG,
+    ACT_F_T_FAIL,
+    ACT_I_ANTI_WINDUP,
+    ACT_I_FAILED,
+    ACT_I_FILTER,
     ACT_POOL,
     CTRL_DTDE,
     CTRL_PID,
     CTRL_TDC,
     CTRL_TDE,
+    DTDE_K_D,
+    DTDE_K_P,
+    DTDE_MBAR_PRIME,
     GIMBAL,
     NEED_REFILL,
     NONFINITE,
     OK,
+    PID_ILIM,
+    PID_INTEGRAL,
+    PID_K_D,
+    PID_K_I,
+    PID_K_P,
+    PID_KAW,
+    PID_TAU_C,
     RUNAWAY,
     SENS_PERFECT,
     SENS_POOL,
+    TDC_K_D,
+    TDC_K_P,
+    TDC_MBAR,
+    TDC_XI_PREV,
+    TDE_A_HAT,
+    TDE_ALPHA,
+    TDE_K_D,
+    TDE_K_P,
+    TDE_MBAR,
+    TDE_XI_PREV,
+    ActuationArgs,
+    ChunkInputs,
+    ControllerArgs,
     Form,
+    LogArrays,
+    LoopState,
+    PlantArgs,
+    PoolActuationArrays,
+    PoolSensingArrays,
+    SensingArgs,
     compiled_forms,
     direct_arrays,
     dtde_form,
     law_form,
+    law_vector,
     perfect_arrays,
     plain_form,
     state_array,
+    state_vector,
 )
 from ..model import kernels
 from ..sensing.pool import pool_measure
 
 
 @nb.njit(cache=True)
-def run_steps(
-    k0, k1, c0, method, substeps, ib, fb, limit, zeta, xi, tau_fb,
-    ref_c, dist_c, periods, log_every, full,
-    log_zeta, log_xi, log_zm, log_xm, log_cmd, log_app, full_zeta,
-    ccode, cib, cfb, cst, acode, scode, done, t_grid, sen, act, log_c0, log_c1, log_c2,
-):  # fmt: skip
+def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     """Run control steps k0 ≤ k < k1 in place; return ``(k, status)``.
 
-    ``ref_c`` (m, 3, n) and ``dist_c`` (m, 2·substeps + 1, n) are the sampled
-    reference and external force (−τ_d) of the chunk starting at step c0.
-    ``zeta``, ``xi`` (the true state) and ``tau_fb`` (τ(k−1) as fed back)
-    are updated in place; the log arrays get rows k // log_every for
-    k % log_every == 0. On a non-finite, runaway or gimbal-lock state it
-    stops after that step and returns ``(k, status)`` with status ≠ 0 (the
-    codes of :func:`uvms.model.kernels.advance`); ``(k, NEED_REFILL)`` before
-    step k if the pool sensors need a new noise block; else ``(k1, 0)``. ``done[0]``
+    Arguments are the named tuples of :mod:`uvms.framework.forms`: ``plant``
+    (:class:`PlantArgs`), ``state`` (:class:`LoopState`: ζ, ξ and τ(k−1) as fed
+    back, updated in place), ``chunk`` (:class:`ChunkInputs`: the sampled
+    reference and external force −τ_d of the chunk starting at step ``c0``),
+    ``log`` (:class:`LogArrays`: rows k // every for k % every == 0), ``ctrl``
+    (:class:`ControllerArgs`), ``sens`` (:class:`SensingArgs`), ``act``
+    (:class:`ActuationArgs`). On a non-finite, runaway or gimbal-lock state it
+    stops after that step and returns ``(k, status)`` with status ≠ 0 (the codes
+    of :func:`uvms.model.kernels.advance`); ``(k, NEED_REFILL)`` before step k if
+    the pool sensors need a new noise block; else ``(k1, 0)``. ``state.done[0]``
     is the number of steps completed so far (what a Ctrl-C keeps).
     """
+    zeta = state.zeta
+    xi = state.xi
+    tau_fb = state.tau_fb
     n = zeta.shape[0]
     tau = np.empty(n)
     zm = np.empty(n)
-    xm = sen[13]
+    sa = sens.arrays
+    xm = sa.xm
     tau_app = np.empty(n)
     fbk = np.empty(n)
-    n_thr = act[5].shape[0]
+    aa = act.arrays
+    n_thr = aa.B_pinv.shape[0]
     f_out = np.empty(n_thr)
     volts = np.empty(5)
     deficit = np.empty(4)
-    ai = act[0]
-    af = act[1]
-    w = kernels.make_work(n, ib[2])
+    ai = aa.ai
+    af = aa.af
+    w = kernels.make_work(n, plant.ints[2])
+    ccode = ctrl.code
     if ccode < CTRL_DTDE or ccode > CTRL_PID:
         return k0, -1
-    vt = cib[0]
-    pred = cib[1]
-    controlled = cib[2 : 2 + n]
-    T = cfb[0]
-    p0 = cfb[1 : 1 + n]
-    p1 = cfb[1 + n : 1 + 2 * n]
-    p2 = cfb[1 + 2 * n : 1 + 3 * n]
-    p3 = cfb[1 + 3 * n : 1 + 4 * n]
-    p4 = cfb[1 + 4 * n : 1 + 5 * n]
-    s0 = cst[0:n]
-    s1 = cst[n : 2 * n]
+    vt = ctrl.ints[0]
+    pred = ctrl.ints[1]
+    controlled = ctrl.ints[2 : 2 + n]
+    cf = ctrl.floats
+    cs = ctrl.state
+    T = cf[0]
+    every = log.every
     for k in range(k0, k1):
-        j = k - c0
-        r = k // log_every
-        logged = k % log_every == 0
-        if full:
-            full_zeta[k, :] = zeta
+        j = k - chunk.c0
+        r = k // every
+        logged = k % every == 0
+        if log.full:
+            log.full_zeta[k, :] = zeta
         if logged:
-            log_zeta[r, :] = zeta
-            log_xi[r, :] = xi
-        if scode == SENS_POOL:
+            log.zeta[r, :] = zeta
+            log.xi[r, :] = xi
+        if sens.code == SENS_POOL:
             if not pool_measure(
-                k, zeta, sen[0], sen[1], sen[2], sen[3], sen[4], sen[5], sen[6], sen[7], sen[8],
-                sen[9], sen[10], sen[11], sen[12], zm, xm,
+                k, zeta, sa.si, sa.block, sa.res, sa.inv_res, sa.idx, sa.measured,
+                sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm,
             ):  # fmt: skip
                 return k, NEED_REFILL
             zs = zm
@@ -146,45 +181,60 @@ def run_steps(
         else:  # SENS_PERFECT: the controller sees the true state
             zs = zeta
             xs = xi
-        rk = ref_c[j]
+        rk = chunk.ref[j]
         if ccode == CTRL_DTDE:
-            dtde_law(vt, p0, p1, p2, T, controlled, pred, zs, xs, rk, tau_fb, tau)
+            dtde_law(vt, law_vector(cf, n, DTDE_MBAR_PRIME), law_vector(cf, n, DTDE_K_P),
+                     law_vector(cf, n, DTDE_K_D), T, controlled, pred, zs, xs, rk, tau_fb,
+                     tau)  # fmt: skip
         elif ccode == CTRL_TDC:
-            tdc_law(vt, p0, p1, p2, T, controlled, zs, xs, rk, tau_fb, s0, tau)
+            tdc_law(vt, law_vector(cf, n, TDC_MBAR), law_vector(cf, n, TDC_K_P),
+                    law_vector(cf, n, TDC_K_D), T, controlled, zs, xs, rk, tau_fb,
+                    state_vector(cs, n, TDC_XI_PREV), tau)  # fmt: skip
         elif ccode == CTRL_TDE:
-            tde_law(vt, p0, p1, p2, p3, T, controlled, zs, xs, rk, tau_fb, s0, s1, tau)
+            tde_law(vt, law_vector(cf, n, TDE_MBAR), law_vector(cf, n, TDE_K_P),
+                    law_vector(cf, n, TDE_K_D), law_vector(cf, n, TDE_ALPHA), T, controlled,
+                    zs, xs, rk, tau_fb, state_vector(cs, n, TDE_XI_PREV),
+                    state_vector(cs, n, TDE_A_HAT), tau)  # fmt: skip
         else:
-            pid_law(vt, p0, p1, p2, p3, p4, T, controlled, zs, xs, rk, tau_fb, s0, s1, tau)
-        if acode == ACT_POOL:
-            if ai[2] == 0 and t_grid[k] >= af[2]:
-                ai[2] = 1  # the failed thruster is stuck at zero from now on
-            if ai[2] == 0:
-                _apply_pinv(tau, act[2], act[3], act[4], ai[0] != 0, act[5], act[6], act[7],
-                            act[8], af[0], af[1], act[13], act[14], act[15], ai[1] != 0,
-                            tau_app, fbk, f_out, volts, deficit)  # fmt: skip
+            pid_law(vt, law_vector(cf, n, PID_K_P), law_vector(cf, n, PID_K_I),
+                    law_vector(cf, n, PID_K_D), law_vector(cf, n, PID_KAW),
+                    law_vector(cf, n, PID_ILIM), T, controlled, zs, xs, rk, tau_fb,
+                    state_vector(cs, n, PID_INTEGRAL), state_vector(cs, n, PID_TAU_C),
+                    tau)  # fmt: skip
+        if act.code == ACT_POOL:
+            if ai[ACT_I_FAILED] == 0 and chunk.t_grid[k] >= af[ACT_F_T_FAIL]:
+                ai[ACT_I_FAILED] = 1  # the failed thruster is stuck at zero from now on
+            if ai[ACT_I_FAILED] == 0:
+                _apply_pinv(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0, aa.B_pinv,
+                            aa.B, aa.lo, aa.hi, af[ACT_F_DEADBAND], af[ACT_F_LAG], aa.thrust,
+                            aa.k_v, aa.v_lim, ai[ACT_I_ANTI_WINDUP] != 0, tau_app, fbk, f_out,
+                            volts, deficit)  # fmt: skip
             else:
-                _apply_pinv(tau, act[2], act[3], act[4], ai[0] != 0, act[9], act[10], act[11],
-                            act[12], af[0], af[1], act[13], act[14], act[15], ai[1] != 0,
-                            tau_app, fbk, f_out, volts, deficit)  # fmt: skip
+                _apply_pinv(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0,
+                            aa.failed_B_pinv, aa.failed_B, aa.failed_lo, aa.failed_hi,
+                            af[ACT_F_DEADBAND], af[ACT_F_LAG], aa.thrust, aa.k_v, aa.v_lim,
+                            ai[ACT_I_ANTI_WINDUP] != 0, tau_app, fbk, f_out, volts,
+                            deficit)  # fmt: skip
             ta = tau_app
         else:  # ACT_DIRECT: applied = fed back = commanded
             ta = tau
         if logged:
-            log_zm[r, :] = zs
-            log_xm[r, :] = xs
-            log_cmd[r, :] = tau
-            log_app[r, :] = ta
-            if acode == ACT_POOL:
-                log_c0[r, :] = f_out
-                log_c1[r, :] = volts
-                log_c2[r, :] = deficit
-        if acode == ACT_POOL:
+            log.zeta_meas[r, :] = zs
+            log.xi_meas[r, :] = xs
+            log.tau_cmd[r, :] = tau
+            log.tau_applied[r, :] = ta
+            if act.code == ACT_POOL:
+                log.thrust[r, :] = f_out
+                log.volts[r, :] = volts
+                log.deficit[r, :] = deficit
+        if act.code == ACT_POOL:
             tau_fb[:] = fbk
         else:
             tau_fb[:] = tau
-        h = periods[k] / substeps
-        status = kernels.advance_w(method, zeta, xi, ta, dist_c[j], h, substeps, ib, fb, limit, w)
+        h = chunk.periods[k] / plant.substeps
+        status = kernels.advance_w(plant.method, zeta, xi, ta, chunk.dist[j], h, plant.substeps,
+                                   plant.ints, plant.floats, plant.limit, w)  # fmt: skip
         if status != 0:
             return k, status
-        done[0] = k + 1
+        state.done[0] = k + 1
     return k1, 0

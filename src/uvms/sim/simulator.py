@@ -236,14 +236,22 @@ def simulate(
     measure = sensing.measure
     report_every = max(1, n_steps // 100)
     if forms is not None:
-        fc, fa, fs = forms
+        fc, fa, fs = (compiled.Form(*f) for f in forms)
         cst = controller.compiled_state(c_state)
-        sen = sensing.compiled_arrays(s_state) if fs[0] else compiled.perfect_arrays(n)
-        act = actuation.compiled_arrays(a_state) if fa[0] else compiled.direct_arrays()
-        ch_logs = ch_arrays if fa[0] else [np.zeros((0, 0))] * 3
+        sen = sensing.compiled_arrays(s_state) if fs.code else compiled.perfect_arrays(n)
+        act = actuation.compiled_arrays(a_state) if fa.code else compiled.direct_arrays()
+        sen, act = compiled.PoolSensingArrays(*sen), compiled.PoolActuationArrays(*act)
+        ch_logs = ch_arrays if fa.code else [np.zeros((0, 0))] * 3
         sub = report_every if progress is not None else chunk
         done = np.zeros(1, dtype=np.int64)  # steps completed, read after a Ctrl-C
     limit = float(divergence_limit)
+    if forms is not None:
+        plant_args = compiled.PlantArgs(method, substeps, packed[0], packed[1], limit)
+        loop_state = compiled.LoopState(zeta, xi, tau_fb, done)
+        logs = compiled.LogArrays(log_every, full, log_zeta, log_xi, log_zm, log_xm, log_cmd,
+                                  log_app, full_zeta, *ch_logs)  # fmt: skip
+        ctrl_args = compiled.ControllerArgs(fc.code, fc.ints, fc.floats, cst)
+        act_args = compiled.ActuationArgs(fa.code, act)
 
     success, message = True, "completed"
     k_done = n_steps
@@ -271,13 +279,14 @@ def simulate(
                         progress(k, n_steps)
                     k1 = min(c1, k + sub)
                     k_stop, status = compiled.run_steps(
-                        k, k1, c0, method, substeps, packed[0], packed[1], limit, zeta, xi,
-                        tau_fb, ref_c, dist_c, periods, log_every, full, log_zeta, log_xi,
-                        log_zm, log_xm, log_cmd, log_app, full_zeta, fc[0], fc[1], fc[2],
-                        cst, fa[0], fs[0], done, t_grid, sen, act, *ch_logs,
+                        k, k1, plant_args, loop_state,
+                        compiled.ChunkInputs(c0, ref_c, dist_c, periods, t_grid), logs,
+                        ctrl_args, compiled.SensingArgs(fs.code, sen), act_args,
                     )  # fmt: skip
                     if status == compiled.NEED_REFILL:
-                        sen = sensing.compiled_refill(s_state, sen, k_stop)
+                        sen = compiled.PoolSensingArrays(
+                            *sensing.compiled_refill(s_state, sen, k_stop)
+                        )
                         k = k_stop
                         continue
                     if status != 0:
@@ -337,9 +346,9 @@ def simulate(
         message = f"interrupted at t = {k_done * T:.6g} s (step {k_done} of {n_steps})"
     wall = time.perf_counter() - t0
     if forms is not None:
-        if fs[0]:
+        if fs.code:
             sensing.compiled_done(s_state, sen)
-        if fa[0]:
+        if fa.code:
             actuation.compiled_done(a_state, act)
     if progress is not None and not interrupted:
         try:
