@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from _helpers import LOOP_FIELDS, assert_close_to_scale
 
-from uvms.api import to_toml
 from uvms.framework import catalog, specs
 from uvms.framework.forms import compiled_forms
 from uvms.framework.stages import DirectActuation, PerfectSensing
 from uvms.scenarios.loader import build, gain_set_file, load_scenario, run_setup, validate
+from uvms.scenarios.toml import to_toml
 
 try:  # the comparison moves to uvms.studies with the upper floors
     from uvms.studies.compare import resolve_controllers, run_comparison

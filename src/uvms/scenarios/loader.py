@@ -9,65 +9,33 @@ from __future__ import annotations
 
 import difflib
 import json
-import re
-import tomllib
+import warnings
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ValidationError
 
-from ..errors import ConfigError, UnknownScenarioError
+from ..errors import ConfigError
 from ..framework import catalog
 from ..framework.config import dof_context
-from ..model import paper_from_params
+from ..model import load, paper_from_params
 from ..model.params import DOF_NAMES, ArmParams, UVMSParams, VehicleParams
 from ..model.plant import UVMS
-from .schema import Scenario, sensing_schema
+from ..sim.disturbances import NoDisturbance, SineDisturbance
+from ..sim.references import WaypointTrajectory
+from .gain_sets import builtin_names, builtin_text, gain_set_file, gain_set_names
+from .keys import apply_overrides, get_key, parse_key, set_key
+from .schema import Scenario, plausibility_warnings, sensing_schema
+from .toml import parse_toml
 
-_BUILTIN = "uvms.scenarios.builtin"
-
-
-def builtin_names() -> list[str]:
-    """Names of the shipped scenarios."""
-    files = resources.files(_BUILTIN).iterdir()
-    return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
-
-
-_GAINS = "uvms.scenarios.gains"
-
-
-def gain_set_names() -> list[str]:
-    """Names of the shipped tuned gain sets (``uvms list --gains``), e.g. ``tuned-tdc-pool``.
-
-    Each is a complete scenario file in ``uvms/scenarios/gains/``; it loads by
-    name like a built-in scenario but is not listed among them.
-    """
-    files = resources.files(_GAINS).iterdir()
-    return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
-
-
-def gain_set_file(name: str) -> str | None:
-    """Path of the shipped gain set ``name`` (``uvms/scenarios/gains/NAME.toml``), or None."""
-    if name not in gain_set_names():
-        return None
-    return str(resources.files(_GAINS).joinpath(f"{name}.toml"))
-
-
-def builtin_text(name: str) -> str:
-    """The TOML text of a built-in scenario or gain set (complete and commented)."""
-    if name in builtin_names():
-        return resources.files(_BUILTIN).joinpath(f"{name}.toml").read_text(encoding="utf-8")
-    if name in gain_set_names():
-        return resources.files(_GAINS).joinpath(f"{name}.toml").read_text(encoding="utf-8")
-    close = difflib.get_close_matches(name, builtin_names() + gain_set_names(), n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise UnknownScenarioError(
-        f"no built-in scenario {name!r}; valid: {', '.join(builtin_names())} (and the gain "
-        f"sets of `uvms list --gains`).{hint}"
-    )
+# keys, TOML and the shipped files have their own modules; these names stay importable here
+__all__ = [
+    "RunSetup", "Scenario", "apply_overrides", "build", "builtin_names", "builtin_text",
+    "gain_set_file", "gain_set_names", "get_key", "load_scenario", "load_scenario_text",
+    "parse_key", "parse_toml", "run_setup", "set_key", "validate", "validation_context",
+]  # fmt: skip
 
 
 def _model_keys(model: type[BaseModel] | None) -> list[str]:
@@ -126,110 +94,6 @@ def _format_validation(err: ValidationError, data: dict, root: type[BaseModel]) 
     return "; ".join(lines)
 
 
-def parse_toml(text: str, source: str = "<string>") -> dict:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
-
-
-def _parse_value(raw: str):
-    try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw  # a bare word is a string
-
-
-_KEY_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_-]*)((?:\[\d+\])*)$")
-
-
-def parse_key(key: str) -> list[str | int]:
-    """Split ``a.b[0].c`` into ``["a", "b", 0, "c"]``.
-
-    Raises :class:`ConfigError` naming the key when a part is malformed.
-    """
-    parts: list[str | int] = []
-    for piece in key.strip().split("."):
-        m = _KEY_PART.match(piece)
-        if not m:
-            raise ConfigError(
-                f"key {key!r}: {piece!r} is not a name or name[index], "
-                "e.g. controller.K_P[0] or trajectory.segments[1].to"
-            )
-        parts.append(m.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
-    return parts
-
-
-def _walk(data, parts: list, key: str, create: bool):
-    node = data
-    for i, p in enumerate(parts[:-1]):
-        where = repr(key)
-        if isinstance(p, int):
-            if not isinstance(node, list):
-                raise ConfigError(f"key {where}: indexing a {type(node).__name__}, not a list")
-            if p >= len(node):
-                raise ConfigError(f"key {key!r}: index {p} out of range (length {len(node)})")
-            node = node[p]
-        else:
-            if not isinstance(node, dict):
-                raise ConfigError(f"key {key!r}: {p!r} is under a value, not a table")
-            if p not in node:
-                if not create:
-                    raise ConfigError(f"key {key!r}: no {p!r} in the scenario")
-                node[p] = [] if isinstance(parts[i + 1], int) else {}
-            node = node[p]
-    return node
-
-
-def get_key(data: dict, key: str):
-    """The value at a dotted key with indices (``controller.K_P[0]``)."""
-    parts = parse_key(key)
-    node = _walk(data, parts, key, create=False)
-    last = parts[-1]
-    try:
-        return node[last]
-    except (KeyError, IndexError, TypeError):
-        raise ConfigError(f"key {key!r}: not present in the scenario") from None
-
-
-def set_key(data: dict, key: str, value) -> None:
-    """Set a dotted key with indices in ``data`` in place; tables are created."""
-    parts = parse_key(key)
-    node = _walk(data, parts, key, create=True)
-    last = parts[-1]
-    if isinstance(last, int):
-        if not isinstance(node, list):
-            raise ConfigError(f"key {key!r}: indexing a {type(node).__name__}, not a list")
-        if last >= len(node):
-            raise ConfigError(f"key {key!r}: index {last} out of range (length {len(node)})")
-        node[last] = value
-    else:
-        if not isinstance(node, dict):
-            raise ConfigError(f"key {key!r}: {parts[-2]!r} is a value, not a table")
-        node[last] = value
-
-
-def apply_overrides(data: dict, overrides: list[str]) -> dict:
-    """Apply ``dotted.key=value`` overrides (values in TOML syntax) to a copy.
-
-    Keys may index lists: ``controller.K_P[0]=0.8``,
-    ``trajectory.segments[0].to=[...]``.
-    """
-    data = json.loads(json.dumps(data))
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected dotted.key=value, e.g. controller.T=0.002")
-        key, raw = item.split("=", 1)
-        if not key.strip():
-            raise ConfigError(f"--set {item!r}: empty key")
-        try:
-            set_key(data, key, _parse_value(raw.strip()))
-        except ConfigError as exc:
-            raise ConfigError(f"--set {item!r}: {exc}") from None
-    return data
-
-
 def validate(data: dict, source: str = "<scenario>") -> Scenario:
     """Validate a parsed scenario dict into a frozen :class:`Scenario`."""
     if not isinstance(data, dict):
@@ -282,8 +146,6 @@ def validation_context(plant_cfg) -> dict | None:
 
 def _model_plant(model: str, overrides: dict):
     """The plant of ``[plant] model = ...`` (cached: scenarios are validated, then built)."""
-    from ..model import load
-
     key = (str(model), json.dumps(overrides, sort_keys=True, default=str))
     if key not in _PLANTS:
         if len(_PLANTS) > 16:
@@ -375,8 +237,6 @@ def build_plant(cfg) -> UVMS:
 
 def build_reference(cfg, plant: UVMS | None = None):
     """Waypoint trajectory for the plant's DOFs (the paper's nine by default)."""
-    from ..sim.references import WaypointTrajectory
-
     names = list(DOF_NAMES) if plant is None else list(plant.dof_names)
     units = ["m"] * 3 + ["rad"] * 6 if plant is None else list(plant.dof_units)
     n = len(names)
@@ -413,8 +273,6 @@ def build_reference(cfg, plant: UVMS | None = None):
 
 
 def build_disturbance(cfg, n: int = 9):
-    from ..sim.disturbances import NoDisturbance, SineDisturbance
-
     if cfg.kind == "none":
         return NoDisturbance(n)
     return SineDisturbance(gain=tuple(cfg.gain), omega=cfg.omega, onset=cfg.onset)
@@ -457,10 +315,6 @@ def build(scenario: Scenario, *, strict: bool = False) -> RunSetup:
     Values that are valid but suspicious (:func:`~uvms.scenarios.schema.plausibility_warnings`)
     are issued as :class:`UserWarning`.
     """
-    import warnings
-
-    from .schema import plausibility_warnings
-
     T = scenario.controller.T
     actuation, drives = build_actuation(scenario.actuation, T)
     plant_cfg = scenario.plant
@@ -516,6 +370,8 @@ def build(scenario: Scenario, *, strict: bool = False) -> RunSetup:
 
 def run_setup(setup: RunSetup, **kwargs):
     """Simulate a built scenario; keyword arguments override ``sim_kwargs``."""
+    # the compiled loop (numba) loads when a run starts, not when a scenario is read
+    # (start-up of `uvms list`, `show`, `check`)
     from ..sim.simulator import simulate
 
     kw = dict(setup.sim_kwargs or {})

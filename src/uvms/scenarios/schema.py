@@ -42,6 +42,7 @@ from ..framework.config import (
     per_dof,
     plant_dofs,
 )
+from ..framework.specs import ControllerSpec
 from ..model.params import DOF_NAMES, GRAVITY, ArmParams, UVMSParams, VehicleParams
 from ..sensing.config import SensingConfig
 
@@ -213,8 +214,6 @@ def register_controller(kind: str, schema: type[BaseModel], build) -> None:
     Kept for old code; a new controller gives a :class:`~uvms.framework.specs.ControllerSpec`
     to :func:`uvms.framework.catalog.register` (or one line in the catalogue).
     """
-    from ..framework.specs import ControllerSpec
-
     catalog.register("controller", kind, ControllerSpec(kind, schema, build, summary=kind))
 
 

@@ -13,6 +13,7 @@ test the compiled path in closed loop).
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 
@@ -417,8 +418,6 @@ def available_memory() -> int | None:
     except (OSError, ValueError, IndexError):
         pass
     try:
-        import os
-
         return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):
         return None
