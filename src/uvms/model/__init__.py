@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 
-from .files import builtin_names, load
+from ..errors import ConfigError
+from . import paper
+from .build import Options
+from .files import builtin_names, builtin_path, load, parse, read
 from .params import DOF_NAMES, DOF_UNITS, ArmParams, UVMSParams, VehicleParams
-from .plant import UVMS
+from .plant import UVMS, from_spec
 
 __all__ = [
     "UVMS",
@@ -34,12 +37,6 @@ def paper_from_params(params: UVMSParams) -> UVMS:
     The default parameters load the shipped ``paper-uvms`` files; other
     parameters generate the same model file and URDF in memory.
     """
-    from ..errors import ConfigError
-    from . import paper
-    from .build import Options
-    from .files import builtin_path, parse
-    from .plant import from_spec
-
     if not isinstance(params, UVMSParams):
         raise ConfigError(f"params must be a UVMSParams, got {type(params).__name__}")
     options = Options(
@@ -62,8 +59,6 @@ def paper_from_params(params: UVMSParams) -> UVMS:
 
 
 def _read(path):
-    from .files import read
-
     return read(path)
 
 
@@ -75,8 +70,6 @@ def paper_uvms(**overrides) -> UVMS:
     dataclasses or dicts of their fields. ``paper_uvms(hydrodynamics=False)``
     is the bare rigid-body system (no added mass, damping or restoring).
     """
-    from ..errors import ConfigError
-
     changes = dict(overrides)
     for key, cls in (("vehicle", VehicleParams), ("arm", ArmParams)):
         if isinstance(changes.get(key), dict):

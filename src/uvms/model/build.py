@@ -205,7 +205,7 @@ def _read_urdf(spec: ModelFile, base_dir: Path | None, urdf_text: str | None, so
 
 
 def _base_model(vtype: str):
-    import pinocchio as pin
+    import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
     model = pin.Model()
     if vtype == "4dof":
@@ -225,7 +225,7 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
     model : pinocchio.Model, gravity zero (weight and buoyancy are explicit).
     tree : Tree
     """
-    import pinocchio as pin
+    import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
     veh = spec.vehicle
     model, base = _base_model(veh.dofs)
@@ -294,7 +294,7 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
 
 
 def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: str) -> Tree:
-    import pinocchio as pin
+    import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
     veh, arm = spec.vehicle, spec.arm
     vtype = 6 if veh.dofs == "6dof" else 4

@@ -19,6 +19,7 @@ from pydantic import ValidationError
 
 from ..errors import ConfigError
 from .build import Options
+from .plant import from_spec
 from .spec import ModelFile
 
 _BUILTIN = "uvms.model.builtin"
@@ -131,8 +132,6 @@ def load(name_or_path, **overrides):
         options ``hydrodynamics`` (False: the bare rigid body), ``restoring``
         and ``current`` ((3,) m/s, NED).
     """
-    from .plant import from_spec
-
     file_over, options = split_overrides(overrides)
     spec, base_dir, source = read(name_or_path, file_over)
     return from_spec(spec, options, base_dir=base_dir, source=source)

@@ -181,6 +181,8 @@ def model_text(p: UVMSParams, urdf: str = URDF_FILE) -> str:
             f"displaced_volume = {_f(vol)}   # m^3: (m g + net buoyancy) / (rho g), neutral",
             f"center_of_buoyancy = {_row(0.5 * length * np.array(LINK_DIRS[i]))}   # at the CG",
         ]
+    # the pool vehicle's thruster layout lives with the thrusters; it is read only when the
+    # paper-uvms model file is written (not when a model loads)
     from ..actuation.thrusters import pool_vehicle_thrusters
 
     for t in pool_vehicle_thrusters():

@@ -66,7 +66,7 @@ class UVMS:
 
     def _check_mass(self) -> None:
         """Every DOF must carry inertia, else M is singular: name the joint and the fix."""
-        import pinocchio as pin
+        import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
         q = pin.neutral(self._pin_model)
         m = pin.crba(self._pin_model, self._pin_model.createData(), q)
@@ -380,7 +380,7 @@ class UVMS:
         rigid inertias and weights (and their buoyancy with them, so neutral
         links stay neutral). Geometry, vehicle mass, current are unchanged.
         """
-        import pinocchio as pin
+        import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
         for name, v in (("added_mass", added_mass), ("damping", damping),
                         ("link_mass", link_mass)):  # fmt: skip

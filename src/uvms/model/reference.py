@@ -77,7 +77,7 @@ class BodyState:
 
 def body_states(model, data, tree: Tree, zeta, xi) -> BodyState:
     """Twists, bias accelerations, Jacobians and poses of all bodies."""
-    import pinocchio as pin
+    import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
     q, v = to_pinocchio(tree, model.nq, zeta, xi)
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
@@ -100,7 +100,7 @@ def body_states(model, data, tree: Tree, zeta, xi) -> BodyState:
 
 def mass_and_force(model, data, tree: Tree, zeta, xi):
     """M(ζ) (n×n) and f = −(b + D + g) (n,) in ξ order, the reference way."""
-    import pinocchio as pin
+    import pinocchio as pin  # loads on first use: start-up time of `import uvms.model`
 
     q, v = to_pinocchio(tree, model.nq, zeta, xi)
     m_rb = pin.crba(model, data, q)

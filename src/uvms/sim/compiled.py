@@ -160,6 +160,27 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     cf = ctrl.floats
     cs = ctrl.state
     T = cf[0]
+    # each law's parameters and state by name (views, made once per call)
+    d_mbar_p = law_vector(cf, n, DTDE_MBAR_PRIME)
+    d_kp = law_vector(cf, n, DTDE_K_P)
+    d_kd = law_vector(cf, n, DTDE_K_D)
+    c_mbar = law_vector(cf, n, TDC_MBAR)
+    c_kp = law_vector(cf, n, TDC_K_P)
+    c_kd = law_vector(cf, n, TDC_K_D)
+    c_xi_prev = state_vector(cs, n, TDC_XI_PREV)
+    e_mbar = law_vector(cf, n, TDE_MBAR)
+    e_kp = law_vector(cf, n, TDE_K_P)
+    e_kd = law_vector(cf, n, TDE_K_D)
+    e_alpha = law_vector(cf, n, TDE_ALPHA)
+    e_xi_prev = state_vector(cs, n, TDE_XI_PREV)
+    e_a_hat = state_vector(cs, n, TDE_A_HAT)
+    p_kp = law_vector(cf, n, PID_K_P)
+    p_ki = law_vector(cf, n, PID_K_I)
+    p_kd = law_vector(cf, n, PID_K_D)
+    p_kaw = law_vector(cf, n, PID_KAW)
+    p_ilim = law_vector(cf, n, PID_ILIM)
+    p_integral = state_vector(cs, n, PID_INTEGRAL)
+    p_tau_c = state_vector(cs, n, PID_TAU_C)
     every = log.every
     for k in range(k0, k1):
         j = k - chunk.c0
@@ -183,24 +204,15 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
             xs = xi
         rk = chunk.ref[j]
         if ccode == CTRL_DTDE:
-            dtde_law(vt, law_vector(cf, n, DTDE_MBAR_PRIME), law_vector(cf, n, DTDE_K_P),
-                     law_vector(cf, n, DTDE_K_D), T, controlled, pred, zs, xs, rk, tau_fb,
-                     tau)  # fmt: skip
+            dtde_law(vt, d_mbar_p, d_kp, d_kd, T, controlled, pred, zs, xs, rk, tau_fb, tau)
         elif ccode == CTRL_TDC:
-            tdc_law(vt, law_vector(cf, n, TDC_MBAR), law_vector(cf, n, TDC_K_P),
-                    law_vector(cf, n, TDC_K_D), T, controlled, zs, xs, rk, tau_fb,
-                    state_vector(cs, n, TDC_XI_PREV), tau)  # fmt: skip
+            tdc_law(vt, c_mbar, c_kp, c_kd, T, controlled, zs, xs, rk, tau_fb, c_xi_prev, tau)
         elif ccode == CTRL_TDE:
-            tde_law(vt, law_vector(cf, n, TDE_MBAR), law_vector(cf, n, TDE_K_P),
-                    law_vector(cf, n, TDE_K_D), law_vector(cf, n, TDE_ALPHA), T, controlled,
-                    zs, xs, rk, tau_fb, state_vector(cs, n, TDE_XI_PREV),
-                    state_vector(cs, n, TDE_A_HAT), tau)  # fmt: skip
+            tde_law(vt, e_mbar, e_kp, e_kd, e_alpha, T, controlled, zs, xs, rk, tau_fb,
+                    e_xi_prev, e_a_hat, tau)  # fmt: skip
         else:
-            pid_law(vt, law_vector(cf, n, PID_K_P), law_vector(cf, n, PID_K_I),
-                    law_vector(cf, n, PID_K_D), law_vector(cf, n, PID_KAW),
-                    law_vector(cf, n, PID_ILIM), T, controlled, zs, xs, rk, tau_fb,
-                    state_vector(cs, n, PID_INTEGRAL), state_vector(cs, n, PID_TAU_C),
-                    tau)  # fmt: skip
+            pid_law(vt, p_kp, p_ki, p_kd, p_kaw, p_ilim, T, controlled, zs, xs, rk, tau_fb,
+                    p_integral, p_tau_c, tau)  # fmt: skip
         if act.code == ACT_POOL:
             if ai[ACT_I_FAILED] == 0 and chunk.t_grid[k] >= af[ACT_F_T_FAIL]:
                 ai[ACT_I_FAILED] = 1  # the failed thruster is stuck at zero from now on
