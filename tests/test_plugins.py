@@ -149,3 +149,85 @@ def test_comparison_runs_every_controller_kind():
     for r in comp.rows:
         assert r["success"], (r["controller"], r["message"])
         assert np.all(np.isfinite(r["rms"])), r["controller"]
+
+
+LINEAR = [k for k, s in catalog.specs("controller").items() if s.linear is not None]
+
+
+@pytest.mark.parametrize("kind", LINEAR)
+def test_linear_spec_matches_the_stability_law(kind):
+    """The SPEC's single-DOF step gives the commands of the stability module's own loop."""
+    try:
+        from uvms.stability import simulate_linear
+    except ImportError:  # pragma: no cover - before the stability package
+        from uvms.analysis.stability import simulate_linear
+
+    lin = catalog.controller(kind).linear
+    kw = {k: 40.0 for k in lin.law_kw}  # f_c = 40 Hz for tde
+    rng = np.random.default_rng(7)
+    ref = rng.normal(0.0, 0.3, (60, 3))
+    gains = dict(Mbar=3.0, K_P=2.0, K_D=5.0, T=2e-3)
+    r = simulate_linear(kind, 4.0, 1.5, x0=0.2, v0=-0.1, n_steps=60, ref=ref, **gains, **kw)
+    assert r.state_names == lin.state_names
+    step = lin.scalar_step(gains["Mbar"], gains["K_P"], gains["K_D"], gains["T"], **kw)
+    for k in range(60):
+        x, v, *c = r.states[k]
+        tau, c_next = step(tuple(c), x, v, *ref[k])
+        assert tau == r.tau[k]
+        assert tuple(c_next) == tuple(r.states[k + 1, 2:])
+
+
+def _old_tables():
+    """The tuning module's own tables of kinds, while it still has them (before it reads SPECs)."""
+    try:
+        import uvms.tuning as tuning
+    except ImportError:  # pragma: no cover - moved to uvms.studies
+        return None
+    if not hasattr(tuning, "SPACES") or tuning.SPACES is None:
+        return None
+    return tuning
+
+
+@pytest.mark.skipif(_old_tables() is None, reason="tuning reads the SPECs: nothing to migrate")
+@pytest.mark.parametrize("kind", catalog.kinds("controller"))
+def test_tuning_space_equals_the_table_it_replaces(kind):
+    tuning = _old_tables()
+    spec = catalog.controller(kind)
+    old, pool, new = tuning.SPACES[kind], tuning.POOL_SPACES[kind], spec.tuning
+    assert (new.names, new.lo, new.hi, new.doc) == (old.names, old.lo, old.hi, old.doc)
+    assert new.command_units == old.command_units
+    assert (new.pool_lo or new.lo, new.pool_hi or new.hi) == (pool.lo, pool.hi)
+    rng = np.random.default_rng(3)
+    th = np.exp(rng.uniform(np.log(new.lo), np.log(new.hi), (9, len(new.names))))
+    m = rng.uniform(0.01, 300.0, 9)
+    assert new.to_table(th, m, 1e-3) == old.to_table(th, m, 1e-3)
+    assert dict(spec.units) == tuning._UNITS[kind]
+    assert spec.force_unit_keys == tuning.FORCE_UNIT_KEYS.get(kind, ())
+    assert dict(new.param_of) == {p: t for (k, p), t in tuning._PARAM_OF.items() if k == kind}
+
+
+def test_spec_flags_equal_the_study_tables_they_replace():
+    """While compare and the stability report keep their own tables, the SPECs must agree."""
+    import importlib
+
+    specs_ = catalog.specs("controller")
+    checked = 0
+    try:
+        compare = importlib.import_module("uvms.analysis.compare")
+    except ImportError:  # pragma: no cover - moved to uvms.studies
+        compare = None
+    if compare is not None and hasattr(compare, "BASELINE_KINDS"):
+        assert list(compare.BASELINE_KINDS) == [k for k, s in specs_.items() if s.baseline]
+        for kind, s in specs_.items():
+            assert s.force_unit_keys == compare._FORCE_UNIT_KEYS.get(kind, ())
+        checked += 1
+    try:
+        report = importlib.import_module("uvms.analysis.stability_report")
+    except ImportError:  # pragma: no cover - moved to uvms.stability
+        report = None
+    if report is not None and hasattr(report, "_GAIN_UNITS"):
+        got = {k: s.linear.gain_units for k, s in specs_.items() if s.linear}
+        assert got == report._GAIN_UNITS
+        checked += 1
+    if not checked:
+        pytest.skip("the studies read the SPECs: nothing to migrate")
