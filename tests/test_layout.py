@@ -160,7 +160,6 @@ def test_framework_stands_under_the_stages():
         if _under(mod, ("uvms.framework",))
         for dep in deps
         if _under(dep, STAGES[:3] + ABOVE_STAGES)
-        and not (mod == "uvms.framework.catalog" and False)
     )
     assert not bad, "the framework floor imports a stage or a floor above:\n" + "\n".join(bad)
 
@@ -186,3 +185,18 @@ _UPPER = _circles()
 )
 def test_no_import_circle():
     assert not _UPPER, "import circles:\n" + "\n".join(" <-> ".join(c) for c in _UPPER)
+
+
+def test_old_import_paths_keep_working():
+    import uvms.control
+    import uvms.model
+    import uvms.scenarios.schema as schema
+    import uvms.sim
+    from uvms.control.stages import FirstOrderFilter
+    from uvms.sim.simulator import simulate
+
+    assert uvms.control.DTDE.__module__ == "uvms.control.dtde"
+    assert schema.DTDEConfig is uvms.control.DTDEConfig
+    assert uvms.sim.simulate is simulate
+    assert callable(uvms.model.load) and uvms.model.UVMS.__name__ == "UVMS"
+    assert FirstOrderFilter.__module__ == "uvms.actuation.filters"
