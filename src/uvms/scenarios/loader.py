@@ -27,7 +27,7 @@ from ..sim.disturbances import NoDisturbance, SineDisturbance
 from ..sim.references import WaypointTrajectory
 from .gain_sets import builtin_names, builtin_text, gain_set_file, gain_set_names
 from .keys import apply_overrides, get_key, parse_key, set_key
-from .schema import Scenario, plausibility_warnings, sensing_schema
+from .schema import Scenario, actuation_schema, plausibility_warnings, sensing_schema
 from .toml import parse_toml
 
 # keys, TOML and the shipped files have their own modules; these names stay importable here
@@ -70,6 +70,8 @@ def _format_validation(err: ValidationError, data: dict, root: type[BaseModel]) 
                     model = catalog.controller(kind).config if kind in catalog.CONTROLLERS else None
                 elif model is Scenario and p == "sensing":
                     model = sensing_schema(data.get("sensing"))
+                elif model is Scenario and p == "actuation":
+                    model = actuation_schema(data.get("actuation"))
                 else:
                     model = _submodel(model, p)
             valid = _model_keys(model)

@@ -288,6 +288,17 @@ class SimulationConfig(Strict):
     period_jitter: Fraction = 0.0
 
 
+def actuation_schema(table) -> type[BaseModel]:
+    """The schema of an ``[actuation]`` table, by its ``kind`` (the catalogue's).
+
+    An unknown kind gets the shared table, whose ``kind`` check names the valid ones.
+    """
+    kind = table.get("kind", "direct") if isinstance(table, dict) else "direct"
+    if kind in catalog.ACTUATION:
+        return catalog.actuation(kind).config
+    return ActuationConfig
+
+
 def sensing_schema(table) -> type[BaseModel]:
     """The schema of a ``[sensing]`` table, by its ``kind`` (the catalogue's).
 
@@ -347,7 +358,9 @@ class Scenario(Strict):
     trajectory: TrajectoryConfig
     disturbance: DisturbanceConfig = DisturbanceConfig()
     simulation: SimulationConfig
-    actuation: ActuationConfig = ActuationConfig()
+    #: :class:`~uvms.actuation.config.ActuationConfig` for the shipped kinds; the table's
+    #: ``kind`` picks its schema from the catalogue
+    actuation: Any = ActuationConfig()
     #: :class:`SensingConfig`, or for ``kind = "rov"`` the table of
     #: :func:`uvms.sensing.rov.rov_sensing_schema` (any number of DOFs, 4- or 6-DOF vehicle)
     sensing: Any = SensingConfig()
@@ -358,6 +371,13 @@ class Scenario(Strict):
     def _run_size(self):
         _check_run_size(self.simulation)
         return self
+
+    @field_validator("actuation", mode="before")
+    @classmethod
+    def _actuation(cls, v, info: ValidationInfo):
+        if isinstance(v, BaseModel):
+            return v
+        return actuation_schema(v).model_validate(v, context=info.context)
 
     @field_validator("sensing", mode="before")
     @classmethod
@@ -468,7 +488,7 @@ def plausibility_warnings(sc: Scenario, dof_names: list[str] | None = None) -> l
             f"disturbance.onset = {d.onset:g} s is at or after the end of the run "
             f"({sc.simulation.duration:g} s): the disturbance never acts"
         )
-    if sc.sensing.kind != "perfect" and sc.sensing.dropout_rate > 0.5:
+    if not catalog.sensing(sc.sensing.kind).ideal and sc.sensing.dropout_rate > 0.5:
         out.append(
             f"sensing.dropout_rate = {sc.sensing.dropout_rate:g}: more than half of all "
             "samples are missing"
