@@ -16,6 +16,7 @@ from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, run_setup, validate
 from uvms.scenarios.schema import controller_kinds
 from uvms.stability.linear import closed_loop_matrix, simulate_linear, zoh_plant
+from uvms.stability.loop import Loop
 
 ONES = [1.0] * 9
 TABLES = {
@@ -145,7 +146,7 @@ def test_tdc_matches_its_analytic_discrete_closed_loop():
     m, d, T, Mbar, kp, kd = 40.0, 6.0, 0.01, 25.0, 16.0, 8.0
     mask = np.arange(9) == 2
     ctl = TDC(T, _only(2, Mbar), _only(2, kp), _only(2, kd), controlled=mask)
-    A = closed_loop_matrix("tdc", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T)
+    A = closed_loop_matrix(Loop("tdc", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T))
     lam, V = np.linalg.eig(A)
     assert np.max(np.abs(lam)) < 1  # a stable loop, so the test is about the transient
     s0 = np.array([0.2, -0.5, 3.0, 0.4])
@@ -157,8 +158,8 @@ def test_tdc_matches_its_analytic_discrete_closed_loop():
     # and the tracking recursion of the independent linear simulator
     t = np.arange(n) * T
     ref = np.stack([np.sin(3 * t), 3 * np.cos(3 * t), -9 * np.sin(3 * t)], axis=1)
-    lin = simulate_linear("tdc", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T, x0=0.0, v0=0.0,
-                          n_steps=n, ref=ref)  # fmt: skip
+    loop = Loop("tdc", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T)
+    lin = simulate_linear(loop, x0=0.0, v0=0.0, n_steps=n, ref=ref)
     got = _one_dof_loop(ctl, m, d, T, np.zeros(4), n, ref=ref)
     np.testing.assert_allclose(got, lin.x, rtol=0, atol=1e-12)
 
@@ -176,7 +177,7 @@ def test_tde_matches_its_analytic_closed_loop_and_reduces_to_tdc():
     m, d, T, Mbar, kp, kd, fc = 40.0, 6.0, 0.01, 25.0, 16.0, 8.0, 4.0
     mask = np.arange(9) == 2
     ctl = TDE(T, _only(2, Mbar), _only(2, kp), _only(2, kd), fc, controlled=mask)
-    A = closed_loop_matrix("tde", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T, f_c=fc)
+    A = closed_loop_matrix(Loop("tde", m, d, Mbar=Mbar, K_P=kp, K_D=kd, T=T, f_c=fc))
     s = np.array([0.2, -0.5, 0.0, -0.5, 0.0])  # â(−1) = 0, v(−1) = v(0)
     got = _one_dof_loop(ctl, m, d, T, s[:4], 150)
     want = [s[0]]

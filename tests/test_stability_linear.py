@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from scipy.optimize import brentq
 
 from uvms.errors import ConfigError, PhysicsError, ShapeError
 from uvms.stability import linear as sa
+from uvms.stability.loop import Loop
 
 # The paper's Section IV gains and the illustrative per-DOF inertia/damping.
 T_PAPER = 1e-3
@@ -56,10 +58,9 @@ def test_closed_loop_matrix_reproduces_simulation(p):
     common = dict(Mbar=p["ratio"] * m, K_P=p["K_P"], K_D=p["K_D"], T=T, **_kw(p))
     x0, v0, tp, vp, ap = p["s0"]
     n = 200
-    res = sa.simulate_linear(
-        p["law"], m, d, x0=x0, v0=v0, n_steps=n, tau_prev0=tp * m, v_prev0=vp, a_hat0=ap, **common
-    )
-    A = sa.closed_loop_matrix(p["law"], m, d, **common)
+    loop = Loop(p["law"], m, d, **common)
+    res = sa.simulate_linear(loop, x0=x0, v0=v0, n_steps=n, tau_prev0=tp * m, v_prev0=vp, a_hat0=ap)
+    A = sa.closed_loop_matrix(loop)
     assert A.shape == (len(sa.state_names(p["law"])),) * 2
     assert res.state_names == sa.state_names(p["law"])
     s = res.states[0].copy()
@@ -77,20 +78,21 @@ def test_closed_loop_matrix_reproduces_simulation(p):
 
 
 def test_mbar_and_mbar_prime_are_the_same_loop():
-    a = sa.closed_loop_matrix("dtde", 2.0, 0.5, Mbar_prime=2.0, K_P=0.4, K_D=2.0, T=1e-3)
-    b = sa.closed_loop_matrix("dtde", 2.0, 0.5, Mbar=2.0e-3, K_P=0.4, K_D=2.0, T=1e-3)
+    a = sa.closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar_prime=2.0, K_P=0.4, K_D=2.0, T=1e-3))
+    b = sa.closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar=2.0e-3, K_P=0.4, K_D=2.0, T=1e-3))
     np.testing.assert_allclose(a, b, rtol=1e-15)
 
 
 def test_tde_without_filter_is_tdc():
     kw = dict(Mbar=3.0, K_P=25.0, K_D=10.0, T=2e-3)
-    tdc = sa.simulate_linear("tdc", 2.0, 1.0, x0=0.3, v0=-0.2, n_steps=400, **kw)
-    tde = sa.simulate_linear("tde", 2.0, 1.0, x0=0.3, v0=-0.2, n_steps=400, f_c=math.inf, **kw)
+    tdc_loop, tde_loop = Loop("tdc", 2.0, 1.0, **kw), Loop("tde", 2.0, 1.0, f_c=math.inf, **kw)
+    tdc = sa.simulate_linear(tdc_loop, x0=0.3, v0=-0.2, n_steps=400)
+    tde = sa.simulate_linear(tde_loop, x0=0.3, v0=-0.2, n_steps=400)
     np.testing.assert_allclose(tde.states[:, :4], tdc.states, rtol=1e-12, atol=1e-15)
     # The filter adds one state with eigenvalue α = 0.
-    ev_tdc = np.linalg.eigvals(sa.closed_loop_matrix("tdc", 2.0, 1.0, **kw))
+    ev_tdc = np.linalg.eigvals(sa.closed_loop_matrix(tdc_loop))
     ev_tdc = np.sort_complex(np.append(ev_tdc, 0.0))
-    ev_tde = np.linalg.eigvals(sa.closed_loop_matrix("tde", 2.0, 1.0, f_c=math.inf, **kw))
+    ev_tde = np.linalg.eigvals(sa.closed_loop_matrix(tde_loop))
     ev_tde = np.sort_complex(ev_tde)
     np.testing.assert_allclose(ev_tde, ev_tdc, atol=1e-10)
 
@@ -136,7 +138,7 @@ def test_zoh_pure_mass_closed_form():
 @pytest.mark.parametrize("m, K_P, K_D, T", [(5.0, 0.25, 1.0, 1e-3), (300.0, 1.0, 2.0, 1e-3)])
 def test_tdc_pure_mass_crosses_at_two_m(m, K_P, K_D, T):
     def f(r):
-        return sa.spectral_radius("tdc", m, 0.0, Mbar=r * m, K_P=K_P, K_D=K_D, T=T) - 1.0
+        return sa.spectral_radius(Loop("tdc", m, 0.0, Mbar=r * m, K_P=K_P, K_D=K_D, T=T)) - 1.0
 
     r_c = brentq(f, 1.5, 2.5, xtol=1e-12)
     assert abs(r_c - 2.0) < 0.01 * 2.0
@@ -144,11 +146,11 @@ def test_tdc_pure_mass_crosses_at_two_m(m, K_P, K_D, T):
     # flip condition: the exact crossing for a pure mass is 2 / (1 + K_D T / 2).
     assert r_c == pytest.approx(2.0 / (1.0 + 0.5 * K_D * T), rel=1e-9)
     ev = np.linalg.eigvals(
-        sa.closed_loop_matrix("tdc", m, 0.0, Mbar=1.001 * r_c * m, K_P=K_P, K_D=K_D, T=T)
+        sa.closed_loop_matrix(Loop("tdc", m, 0.0, Mbar=1.001 * r_c * m, K_P=K_P, K_D=K_D, T=T))
     )
     lead = ev[np.argmax(np.abs(ev))]
     assert lead.real < -1.0 and abs(lead.imag) < 1e-9
-    mg = sa.margin("tdc", m, 0.0, Mbar=m, K_P=K_P, K_D=K_D, T=T)
+    mg = sa.margin(Loop("tdc", m, 0.0, Mbar=m, K_P=K_P, K_D=K_D, T=T))
     assert mg.Mbar[1] == pytest.approx(r_c, rel=1e-5)
 
 
@@ -183,7 +185,7 @@ def test_eq14_roots_at_paper_gains():
     assert np.sum(roots) == pytest.approx(-2.0)
     assert np.prod(roots) == pytest.approx(1e-3 * 0.4 - 3.0)
     # Eq. (14) taken literally is unstable; the exact loop at the same gains is not.
-    rho = sa.spectral_radius("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3)
+    rho = sa.spectral_radius(Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3))
     assert rho < 1.0 < abs(roots[0])
 
 
@@ -213,7 +215,7 @@ def test_equivalent_pi_poles_match_discrete_eigenvalues():
         K_P = Ki * T / Mp
         kp_eq, ki_eq = sa.equivalent_pi_gains(Mp, K_P, K_D, T)
         assert (kp_eq, ki_eq) == (pytest.approx(Kp), pytest.approx(Ki))
-        A = sa.closed_loop_matrix("dtde", m, d, Mbar_prime=Mp, K_P=K_P, K_D=K_D, T=T)
+        A = sa.closed_loop_matrix(Loop("dtde", m, d, Mbar_prime=Mp, K_P=K_P, K_D=K_D, T=T))
         s = np.sort_complex(np.log(np.linalg.eigvals(A).astype(complex)) / T)
         errs.append(np.max(np.abs(s - cont)) / np.max(np.abs(cont)))
     assert errs[1] < 1e-7
@@ -225,8 +227,9 @@ def test_equivalent_pi_poles_match_discrete_eigenvalues():
 def test_dtde_jury_matches_closed_loop(p):
     m, d, T = p["m"], p["d_over_m"] * p["m"], p["T"]
     kw = dict(Mbar=p["ratio"] * m, K_P=p["K_P"], K_D=p["K_D"], T=T)
-    A = sa.closed_loop_matrix("dtde", m, d, **kw)
-    jury = sa.dtde_jury(m, d, **kw)
+    loop = Loop("dtde", m, d, **kw)
+    A = sa.closed_loop_matrix(loop)
+    jury = sa.dtde_jury(loop)
     np.testing.assert_allclose(jury.coeffs, np.poly(A), rtol=1e-7, atol=1e-9)
     rho = np.max(np.abs(np.linalg.eigvals(A)))
     assume(abs(rho - 1.0) > 1e-9)
@@ -236,11 +239,12 @@ def test_dtde_jury_matches_closed_loop(p):
 @pytest.mark.parametrize("i", range(9), ids=DOFS)
 def test_min_damping_is_the_pi_bound_for_paper_gains(i):
     kw = dict(Mbar_prime=MP_PAPER[i], K_P=KP_PAPER[i], K_D=KD_PAPER[i], T=T_PAPER)
-    d_min = sa.min_damping("dtde", M_ILL[i], **kw)
+    loop = Loop("dtde", M_ILL[i], 0.0, **kw)
+    d_min = sa.min_damping(loop)
     assert d_min == pytest.approx(sa.pi_damping_bound(M_ILL[i], KP_PAPER[i], KD_PAPER[i]), rel=1e-7)
-    assert sa.spectral_radius("dtde", M_ILL[i], 0.0, **kw) > 1.0
-    assert sa.spectral_radius("dtde", M_ILL[i], 1.001 * d_min, **kw) < 1.0
-    assert sa.spectral_radius("dtde", M_ILL[i], 0.999 * d_min, **kw) > 1.0
+    assert sa.spectral_radius(loop) > 1.0
+    assert sa.spectral_radius(replace(loop, d=1.001 * d_min)) < 1.0
+    assert sa.spectral_radius(replace(loop, d=0.999 * d_min)) > 1.0
 
 
 # ---------------------------------------------------------------- margins and maps
@@ -248,14 +252,18 @@ def test_min_damping_is_the_pi_bound_for_paper_gains(i):
 
 def test_margin_dtde_vehicle_x():
     kw = dict(Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3)
-    mg = sa.margin("dtde", 342.0, 55.0, **kw)
+    mg = sa.margin(Loop("dtde", 342.0, 55.0, **kw))
     assert mg.rho < 1.0
     # d > m K_P/(1 + K_D) ⇒ K_P may grow by (1 + K_D) d/(m K_P), K_D shrink to m K_P/d − 1.
     assert mg.K_P[1] == pytest.approx(4.0 * 55.0 / (342.0 * 0.4), rel=1e-5)
     assert mg.K_D[0] == pytest.approx(3.0 / (342.0 * 0.4 / 55.0 - 1.0), rel=1e-5)
     assert mg.K_P[0] == math.inf
     jury_flip = brentq(
-        lambda g: sa.dtde_jury(342.0, 55.0, **{**kw, "Mbar_prime": 6.0 * g}).minus_p_at_minus_1,
+        lambda g: (
+            sa.dtde_jury(
+                Loop("dtde", 342.0, 55.0, **{**kw, "Mbar_prime": 6.0 * g})
+            ).minus_p_at_minus_1
+        ),
         1e3,
         1e6,
     )
@@ -263,35 +271,33 @@ def test_margin_dtde_vehicle_x():
 
 
 def test_margin_of_unstable_loop_is_nan():
-    mg = sa.margin("dtde", 1.5, 0.5, Mbar_prime=2.0, K_P=0.8, K_D=0.05, T=1e-3)
+    mg = sa.margin(Loop("dtde", 1.5, 0.5, Mbar_prime=2.0, K_P=0.8, K_D=0.05, T=1e-3))
     assert mg.rho > 1.0
     assert all(math.isnan(f) for f in (*mg.Mbar, *mg.K_P, *mg.K_D))
 
 
 def test_maps_index_order_and_values():
     ratios, Ts = np.array([1e-4, 0.5, 1.0, 3.0]), np.array([1e-3, 1e-2])
-    rmap = sa.spectral_radius_map("tdc", 2.0, 1.0, ratios, Ts, K_P=25.0, K_D=10.0)
+    # The map replaces the loop's M̄ and T by the grid's.
+    tdc = Loop("tdc", 2.0, 1.0, Mbar=7.0, K_P=25.0, K_D=10.0, T=5.0)
+    rmap = sa.spectral_radius_map(tdc, ratios, Ts)
     assert rmap.shape == (4, 2)
-    assert rmap[2, 1] == sa.spectral_radius("tdc", 2.0, 1.0, Mbar=2.0, K_P=25.0, K_D=10.0, T=1e-2)
+    assert rmap[2, 1] == sa.spectral_radius(replace(tdc, Mbar=2.0, T=1e-2))
     assert rmap[3, 0] > 1.0 > rmap[1, 0]
     K_Ps, K_Ds = np.array([0.1, 1.0, 10.0]), np.array([0.05, 3.0])
-    gmap = sa.gain_map("dtde", 342.0, 55.0, K_Ps, K_Ds, Mbar_prime=6.0, T=1e-3)
+    gmap = sa.gain_map(
+        Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=9.0, K_D=9.0, T=1e-3), K_Ps, K_Ds
+    )
     assert gmap.shape == (3, 2)
     assert gmap[0, 1] == sa.spectral_radius(
-        "dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.1, K_D=3.0, T=1e-3
+        Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.1, K_D=3.0, T=1e-3)
     )
     assert gmap[2, 0] > 1.0 > gmap[0, 0]
 
 
 def test_plot_stability_maps_writes_pngs(tmp_path):
     paths = sa.plot_stability_maps(
-        "dtde",
-        342.0,
-        55.0,
-        Mbar_prime=6.0,
-        K_P=0.4,
-        K_D=3.0,
-        T=1e-3,
+        Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3),
         out_dir=tmp_path / "maps",
         name="x",
         ratios=np.logspace(-6, 1, 12),
@@ -318,7 +324,7 @@ def test_plot_stability_maps_writes_pngs(tmp_path):
 )
 def test_constant_disturbance_is_rejected(law, kw):
     w = 3.0
-    res = sa.simulate_linear(law, 1.0, 4.0, T=1e-3, x0=0.1, v0=0.0, n_steps=40000, w=w, **kw)
+    res = sa.simulate_linear(Loop(law, 1.0, 4.0, T=1e-3, **kw), x0=0.1, v0=0.0, n_steps=40000, w=w)
     assert abs(res.x[-1]) < 1e-6
     assert res.tau[-1] == pytest.approx(-w, abs=1e-5)
 
@@ -327,9 +333,8 @@ def test_tracking_reference_is_followed():
     n, T = 6000, 1e-3
     t = np.arange(n) * T
     ref = np.stack([np.sin(t), np.cos(t), -np.sin(t)], axis=1)
-    res = sa.simulate_linear(
-        "tdc", 2.0, 1.0, Mbar=2.0, K_P=400.0, K_D=40.0, T=T, x0=0.0, v0=1.0, n_steps=n, ref=ref
-    )
+    loop = Loop("tdc", 2.0, 1.0, Mbar=2.0, K_P=400.0, K_D=40.0, T=T)
+    res = sa.simulate_linear(loop, x0=0.0, v0=1.0, n_steps=n, ref=ref)
     assert np.max(np.abs(res.x[n // 2 : n] - ref[n // 2 :, 0])) < 1e-2
 
 
@@ -339,20 +344,24 @@ def test_tracking_reference_is_followed():
 def test_bad_inputs_are_named():
     base = dict(K_P=1.0, K_D=1.0, T=1e-3)
     with pytest.raises(ConfigError, match="law"):
-        sa.closed_loop_matrix("pid", 1.0, 0.0, Mbar=1.0, **base)
+        Loop("pid", 1.0, 0.0, Mbar=1.0, **base)
     with pytest.raises(ConfigError, match="exactly one"):
-        sa.closed_loop_matrix("dtde", 1.0, 0.0, Mbar=1.0, Mbar_prime=1.0, **base)
+        Loop("dtde", 1.0, 0.0, Mbar=1.0, Mbar_prime=1.0, **base)
     with pytest.raises(ConfigError, match="exactly one"):
-        sa.closed_loop_matrix("dtde", 1.0, 0.0, **base)
+        Loop("dtde", 1.0, 0.0, **base)
     with pytest.raises(ConfigError, match="f_c"):
-        sa.closed_loop_matrix("tde", 1.0, 0.0, Mbar=1.0, **base)
+        Loop("tde", 1.0, 0.0, Mbar=1.0, **base)
     with pytest.raises(ConfigError, match="fc"):
-        sa.closed_loop_matrix("tde", 1.0, 0.0, Mbar=1.0, fc=10.0, **base)
+        Loop("tde", 1.0, 0.0, Mbar=1.0, fc=10.0, **base)
     with pytest.raises(ConfigError, match="f_c"):
-        sa.closed_loop_matrix("tdc", 1.0, 0.0, Mbar=1.0, f_c=10.0, **base)
+        Loop("tdc", 1.0, 0.0, Mbar=1.0, f_c=10.0, **base)
     with pytest.raises(PhysicsError, match="m must be > 0"):
-        sa.spectral_radius("tdc", -1.0, 0.0, Mbar=1.0, **base)
+        Loop("tdc", -1.0, 0.0, Mbar=1.0, **base)
     with pytest.raises(PhysicsError, match="d must be >= 0"):
-        sa.spectral_radius("tdc", 1.0, -0.1, Mbar=1.0, **base)
+        replace(Loop("tdc", 1.0, 0.0, Mbar=1.0, **base), d=-0.1)
     with pytest.raises(ShapeError, match="w"):
-        sa.simulate_linear("tdc", 1.0, 0.0, Mbar=1.0, x0=0, v0=0, n_steps=5, w=np.ones(4), **base)
+        sa.simulate_linear(
+            Loop("tdc", 1.0, 0.0, Mbar=1.0, **base), x0=0, v0=0, n_steps=5, w=np.ones(4)
+        )
+    with pytest.raises(ConfigError, match="dtde"):
+        sa.dtde_jury(Loop("tdc", 1.0, 0.0, Mbar=1.0, **base))

@@ -15,6 +15,7 @@ from uvms.scenarios.loader import build, load_scenario, validate
 from uvms.stability import linear as sa
 from uvms.stability import report as sr
 from uvms.stability import validation as sv
+from uvms.stability.loop import Loop
 
 X, Q2 = 0, 5
 
@@ -150,9 +151,8 @@ def test_tdc_is_dtde_plus_acceleration_feedback():
     np.testing.assert_allclose(g["tdc"].Mbar, g["dtde"].Mbar)
     # With the mapped gains the two laws' control rows differ only by the
     # acceleration feedback M̄(v(k) − v(k−1))/T.
-    kw = dict(m=3.0, d=1.0)
-    a = sa.closed_loop_matrix("dtde", **kw, **g["dtde"].kw(Q2))
-    b = sa.closed_loop_matrix("tdc", **kw, **g["tdc"].kw(Q2))
+    a = sa.closed_loop_matrix(g["dtde"].loop(Q2, m=3.0, d=1.0))
+    b = sa.closed_loop_matrix(g["tdc"].loop(Q2, m=3.0, d=1.0))
     Mbar = g["dtde"].Mbar[Q2]
     np.testing.assert_allclose(b[2, :3], a[2, :] - [0, Mbar / T, 0], rtol=1e-12)
     assert b[2, 3] == pytest.approx(Mbar / T)
@@ -185,7 +185,7 @@ def test_coupled_loop_reduces_to_per_dof_when_decoupled():
         for i in range(3):
             k = {"f_c": kw["f_c"][i]} if kw else {}
             A = sa.closed_loop_matrix(
-                law, m[i], d[i], Mbar=Mb[i], K_P=KP[i], K_D=KD[i], T=1e-3, **k
+                Loop(law, m[i], d[i], Mbar=Mb[i], K_P=KP[i], K_D=KD[i], T=1e-3, **k)
             )
             ref += list(np.linalg.eigvals(A))
         np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(np.array(ref)), atol=1e-12)

@@ -6,47 +6,8 @@ Neither is the spectrum of the loop that is actually simulated (see
 ``docs/paper-reading.md``). This module builds that loop exactly, for
 one decoupled DOF, and measures its spectral radius.
 
-Plant, per DOF (linear; quadratic damping linearised as ``2·d_q·|v0|``):
-
-.. math::
-
-    m \dot v + d v = \tau + w, \qquad \dot x = v,
-
-with ``m > 0`` the diagonal inertia including added mass (kg or kg·m²) and
-``d >= 0`` the linear damping (N·s/m or N·m·s/rad). τ and w are held over each
-sample (zero-order hold), so the plant map over one sample ``T`` is exact.
-
-Laws (regulation and tracking, ``e = x_d − x``, ``ė = v_d − v``; τ(k−1) is the
-previously applied command, no saturation):
-
-``"dtde"``
-    The published law, Eq. (11) with J = 1,
-    ``τ(k) = τ(k−1) + M̄'·(v_d(k) + K_D ė(k) + K_P e(k) − v(k))``, M̄' = M̄/T.
-    Here K_P is in 1/s and K_D is dimensionless (u(k) is a velocity).
-``"tdc"``
-    Classical discrete time-delay control (acceleration form),
-    ``τ(k) = τ(k−1) + M̄·(a_d + K_D ė + K_P e − (v(k) − v(k−1))/T)``.
-    K_P in 1/s², K_D in 1/s.
-``"tde"``
-    As ``"tdc"`` but the acceleration estimate is low-pass filtered:
-    ``â(k) = α·â(k−1) + (1 − α)·(v(k) − v(k−1))/T``, ``α = exp(−2π f_c T)``,
-    ``τ(k) = τ(k−1) + M̄·(a_d + K_D ė + K_P e − â(k))``. The raw difference
-    quotient is the exact mean of v̇ over the previous sample, so this is the
-    exact zero-order-hold discretisation of the filter ``ω_c⁻¹ â̇ + â = v̇``
-    (ω_c = 2π f_c) driven by that mean. ``f_c = inf`` gives α = 0 and reduces
-    the law to ``"tdc"`` exactly.
-
-Every function takes the estimator gain as exactly one of two keyword
-arguments, accepted for every law: ``Mbar`` (M̄, kg or kg·m², the quantity
-bounded by Eq. (22)) or ``Mbar_prime`` (the paper's M̄' = M̄/T, kg/s, the
-number printed in Sections IV and V). Maps are parametrised by M̄/m.
-
-State orderings of the regulation recursion ``s(k+1) = A_cl s(k)``
-(see :func:`state_names`):
-
-- ``"dtde"``: ``[x(k), v(k), τ(k−1)]``
-- ``"tdc"``:  ``[x(k), v(k), τ(k−1), v(k−1)]``
-- ``"tde"``:  ``[x(k), v(k), τ(k−1), v(k−1), â(k−1)]``
+The loop (law, gains, T, plant numbers) is a :class:`uvms.stability.loop.Loop`;
+the laws, units and state orderings are described in :mod:`uvms.stability.loop`.
 
 Results (derived in the docstrings named, checked in ``tests/test_stability_linear.py``):
 
@@ -67,13 +28,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
 
 from uvms.errors import ConfigError, PhysicsError, ShapeError
+
+from .loop import LAWS, Loop, check_law, check_law_kw, finite, nonnegative, positive, state_names
 
 __all__ = [
     "DTDEJury",
@@ -99,114 +62,6 @@ __all__ = [
     "state_names",
     "zoh_plant",
 ]
-
-LAWS = ("dtde", "tdc", "tde")
-
-_STATE_NAMES = {
-    "dtde": ("x", "v", "tau_prev"),
-    "tdc": ("x", "v", "tau_prev", "v_prev"),
-    "tde": ("x", "v", "tau_prev", "v_prev", "a_hat_prev"),
-}
-
-_LAW_KW = {"dtde": (), "tdc": (), "tde": ("f_c",)}
-
-
-# --------------------------------------------------------------------------- checks
-
-
-def _finite(name: str, value) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ConfigError(f"{name} must be finite, got {value!r}")
-    return out
-
-
-def _positive(name: str, value) -> float:
-    out = _finite(name, value)
-    if out <= 0.0:
-        raise PhysicsError(f"{name} must be > 0, got {value!r}")
-    return out
-
-
-def _nonnegative(name: str, value) -> float:
-    out = _finite(name, value)
-    if out < 0.0:
-        raise PhysicsError(f"{name} must be >= 0, got {value!r}")
-    return out
-
-
-def _check_law(law) -> str:
-    if law not in LAWS:
-        raise ConfigError(f"law must be one of {LAWS}, got {law!r}")
-    return law
-
-
-@dataclass(frozen=True)
-class _Loop:
-    """Validated parameters of one DOF's loop (M̄ always the physical M̄)."""
-
-    law: str
-    m: float
-    d: float
-    Mbar: float
-    K_P: float
-    K_D: float
-    T: float
-    alpha: float  # tde filter pole; 0 for the other laws
-
-
-def _resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw) -> _Loop:
-    law = _check_law(law)
-    m = _positive("m", m)
-    d = _nonnegative("d", d)
-    T = _positive("T", T)
-    if (Mbar is None) == (Mbar_prime is None):
-        raise ConfigError(
-            "give exactly one of Mbar (M̄, kg) or Mbar_prime (M̄' = M̄/T, kg/s); "
-            f"got Mbar={Mbar!r}, Mbar_prime={Mbar_prime!r}"
-        )
-    Mb = _finite("Mbar", Mbar) if Mbar is not None else _finite("Mbar_prime", Mbar_prime) * T
-    K_P = _finite("K_P", K_P)
-    K_D = _finite("K_D", K_D)
-    unknown = sorted(set(law_kw) - set(_LAW_KW[law]))
-    if unknown:
-        raise ConfigError(
-            f"unknown keyword argument(s) {unknown} for law {law!r}; "
-            f"valid: {list(_LAW_KW[law]) or 'none'}"
-        )
-    alpha = 0.0
-    if law == "tde":
-        if "f_c" not in law_kw:
-            raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
-        try:
-            f_c = float(law_kw["f_c"])
-        except (TypeError, ValueError):
-            f_c = math.nan
-        if not f_c > 0.0:
-            raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {law_kw['f_c']!r}")
-        alpha = math.exp(-2.0 * math.pi * f_c * T)
-    return _Loop(law, m, d, Mb, K_P, K_D, T, alpha)
-
-
-def state_names(law: str) -> tuple[str, ...]:
-    """Names of the closed-loop state entries of ``law``, in the order of ``A_cl``.
-
-    Parameters
-    ----------
-    law : {"dtde", "tdc", "tde"}
-
-    Returns
-    -------
-    tuple of str
-        ``("x", "v", "tau_prev")`` for dtde, plus ``"v_prev"`` for tdc, plus
-        ``"a_hat_prev"`` for tde. At sample k these are x(k), v(k), τ(k−1),
-        v(k−1), â(k−1).
-    """
-    return _STATE_NAMES[_check_law(law)]
-
 
 # --------------------------------------------------------------------------- plant
 
@@ -238,9 +93,9 @@ def zoh_plant(m: float, d: float, T: float) -> tuple[np.ndarray, np.ndarray]:
     Gamma : (2,) ndarray
         Response to a unit force (N) held over the sample, in m and m/s.
     """
-    m = _positive("m", m)
-    d = _nonnegative("d", d)
-    T = _positive("T", T)
+    m = positive("m", m)
+    d = nonnegative("d", d)
+    T = positive("T", T)
     # Input normalised to force/m so the augmented matrix stays well scaled.
     F = np.array([[0.0, 1.0, 0.0], [0.0, -d / m, 1.0], [0.0, 0.0, 0.0]]) * T
     E = expm(F)
@@ -250,7 +105,7 @@ def zoh_plant(m: float, d: float, T: float) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------- closed loop
 
 
-def _control_rows(p: _Loop) -> tuple[np.ndarray, np.ndarray | None]:
+def _control_rows(p: Loop) -> tuple[np.ndarray, np.ndarray | None]:
     """Row ``K`` with τ(k) = K·s(k) (regulation), and the row giving â(k) for tde."""
     T, Mb = p.T, p.Mbar
     if p.law == "dtde":
@@ -264,7 +119,7 @@ def _control_rows(p: _Loop) -> tuple[np.ndarray, np.ndarray | None]:
     return K, a_row
 
 
-def _a_cl(p: _Loop) -> np.ndarray:
+def _a_cl(p: Loop) -> np.ndarray:
     Phi, Gam = zoh_plant(p.m, p.d, p.T)
     K, a_row = _control_rows(p)
     n = K.size
@@ -279,48 +134,25 @@ def _a_cl(p: _Loop) -> np.ndarray:
     return A
 
 
-def closed_loop_matrix(
-    law: str,
-    m: float,
-    d: float,
-    *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
-    **law_kw,
-) -> np.ndarray:
+def closed_loop_matrix(loop: Loop) -> np.ndarray:
     r"""Regulation closed loop ``s(k+1) = A_cl s(k)`` of one DOF (x_d = v_d = a_d = 0).
 
     The plant is propagated by the exact ZOH map (:func:`zoh_plant`); the
-    controller is ``law`` (module docstring; ``"dtde"`` is Eq. (11)).
+    controller is ``loop.law`` (:mod:`uvms.stability.loop`; ``"dtde"`` is Eq. (11)).
 
     Parameters
     ----------
-    law : {"dtde", "tdc", "tde"}
-    m : float
-        Inertia incl. added mass, kg (kg·m²), > 0.
-    d : float
-        Linear damping, N·s/m (N·m·s/rad), >= 0.
-    Mbar, Mbar_prime : float
-        Exactly one: M̄ (kg, Eq. (22)) or the paper's M̄' = M̄/T (kg/s, Eq. (11)).
-    K_P, K_D : float
-        Gains. dtde: K_P in 1/s, K_D dimensionless. tdc/tde: 1/s², 1/s.
-    T : float
-        Sample time, s.
-    **law_kw
-        ``f_c`` (Hz, > 0, ``inf`` allowed) for ``"tde"``; nothing else is accepted.
+    loop : Loop
 
     Returns
     -------
     A_cl : (n, n) ndarray
         n = 3, 4, 5 for dtde, tdc, tde; state ordering :func:`state_names`.
     """
-    return _a_cl(_resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw))
+    return _a_cl(loop)
 
 
-def _rho(p: _Loop) -> float:
+def _rho(p: Loop) -> float:
     with np.errstate(all="ignore"):
         A = _a_cl(p)
     if not np.all(np.isfinite(A)):
@@ -328,23 +160,12 @@ def _rho(p: _Loop) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def spectral_radius(
-    law: str,
-    m: float,
-    d: float,
-    *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
-    **law_kw,
-) -> float:
+def spectral_radius(loop: Loop) -> float:
     """Spectral radius ρ(A_cl) of :func:`closed_loop_matrix`; ρ < 1 is asymptotic stability.
 
-    Same parameters as :func:`closed_loop_matrix`. Returns a float (dimensionless).
+    Returns a float (dimensionless), ``inf`` where A_cl overflows.
     """
-    return _rho(_resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw))
+    return _rho(loop)
 
 
 @dataclass(frozen=True)
@@ -387,27 +208,19 @@ class DTDEJury:
     stable: bool
 
 
-def dtde_jury(
-    m: float,
-    d: float,
-    *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
-) -> DTDEJury:
+def dtde_jury(loop: Loop) -> DTDEJury:
     """Closed-form characteristic polynomial and Jury margins of the dtde loop.
 
-    Parameters are those of :func:`closed_loop_matrix` for ``law="dtde"``.
-    See :class:`DTDEJury` for the formulas; the result is independent of
-    ``A_cl`` and is checked against it in the tests.
+    ``loop.law`` must be ``"dtde"``. See :class:`DTDEJury` for the formulas;
+    the result is independent of ``A_cl`` and is checked against it in the tests.
 
     Returns
     -------
     DTDEJury
     """
-    p = _resolve("dtde", m, d, Mbar, Mbar_prime, K_P, K_D, T, {})
+    if loop.law != "dtde":
+        raise ConfigError(f"dtde_jury needs a loop of law 'dtde', got {loop.law!r}")
+    p = loop
     Phi, (g_x, g_v) = zoh_plant(p.m, p.d, p.T)
     phi, phi1 = Phi[1, 1], Phi[0, 1]
     Mp, c = p.Mbar / p.T, 1.0 + p.K_D
@@ -464,19 +277,11 @@ def _first_crossing(
 
 
 def margin(
-    law: str,
-    m: float,
-    d: float,
+    loop: Loop,
     *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
     span: float = 1e6,
     per_decade: int = 8,
     rtol: float = 1e-6,
-    **law_kw,
 ) -> Margins:
     """Factors by which M̄, K_P, K_D can each be scaled down and up before ρ(A_cl) = 1.
 
@@ -488,8 +293,8 @@ def margin(
 
     Parameters
     ----------
-    law, m, d, Mbar, Mbar_prime, K_P, K_D, T, **law_kw
-        As :func:`closed_loop_matrix`.
+    loop : Loop
+        The nominal loop.
     span : float
         Largest factor searched, > 1.
     per_decade : int
@@ -501,8 +306,8 @@ def margin(
     -------
     Margins
     """
-    p = _resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw)
-    span = _finite("span", span)
+    p = loop
+    span = finite("span", span)
     if span <= 1.0:
         raise ConfigError(f"span must be > 1, got {span!r}")
     rho0 = _rho(p)
@@ -514,7 +319,7 @@ def margin(
         base = getattr(p, name)
 
         def f(g, name=name, base=base):
-            return _rho(_replace(p, **{name: base * g}))
+            return _rho(replace(p, **{name: base * g}))
 
         out[name] = (
             _first_crossing(f, -1.0, span, per_decade, rtol),
@@ -523,27 +328,14 @@ def margin(
     return Margins(rho=rho0, span=span, **out)
 
 
-def _replace(p: _Loop, **kw) -> _Loop:
-    vals = {f: getattr(p, f) for f in p.__dataclass_fields__}
-    vals.update(kw)
-    return _Loop(**vals)
-
-
 def min_damping(
-    law: str,
-    m: float,
+    loop: Loop,
     *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
     d_max: float | None = None,
     per_decade: int = 8,
     rtol: float = 1e-9,
-    **law_kw,
 ) -> float:
-    """Smallest linear damping d >= 0 for which ρ(A_cl) < 1, all else fixed.
+    """Smallest linear damping d >= 0 for which ρ(A_cl) < 1, all else of ``loop`` fixed.
 
     Returns 0.0 if the loop is stable at d = 0. Otherwise d is scanned upward on
     a log grid from ``1e-9·m/T`` to ``d_max`` (default ``1e3·m/T``) and the
@@ -553,8 +345,8 @@ def min_damping(
 
     Parameters
     ----------
-    law, m, Mbar, Mbar_prime, K_P, K_D, T, **law_kw
-        As :func:`closed_loop_matrix`.
+    loop : Loop
+        Its ``d`` is not used.
     d_max : float, optional
         Upper end of the scan, N·s/m (N·m·s/rad).
 
@@ -563,20 +355,20 @@ def min_damping(
     float
         N·s/m (N·m·s/rad).
     """
-    p = _resolve(law, m, 0.0, Mbar, Mbar_prime, K_P, K_D, T, law_kw)
+    p = replace(loop, d=0.0)
     if _rho(p) < 1.0:
         return 0.0
     d_lo = 1e-9 * p.m / p.T
-    d_hi = 1e3 * p.m / p.T if d_max is None else _positive("d_max", d_max)
+    d_hi = 1e3 * p.m / p.T if d_max is None else positive("d_max", d_max)
     if d_hi <= d_lo:
         raise ConfigError(f"d_max must exceed {d_lo:g}, got {d_max!r}")
     n = max(2, math.ceil(per_decade * math.log10(d_hi / d_lo)))
     grid = np.concatenate(([0.0], np.logspace(math.log10(d_lo), math.log10(d_hi), n + 1)))
     for lo, hi in zip(grid[:-1], grid[1:], strict=True):
-        if _rho(_replace(p, d=hi)) < 1.0:
+        if _rho(replace(p, d=hi)) < 1.0:
             while hi - lo > rtol * hi:
                 mid = 0.5 * (lo + hi)
-                if _rho(_replace(p, d=mid)) < 1.0:
+                if _rho(replace(p, d=mid)) < 1.0:
                     hi = mid
                 else:
                     lo = mid
@@ -768,7 +560,7 @@ class LinearResponse:
         return self.states[:, 1]
 
 
-def _dtde_step(p: _Loop):
+def _dtde_step(p: Loop):
     Mp = p.Mbar / p.T
 
     def step(c, x, v, xd, vd, ad):
@@ -779,7 +571,7 @@ def _dtde_step(p: _Loop):
     return step
 
 
-def _tdc_step(p: _Loop):
+def _tdc_step(p: Loop):
     def step(c, x, v, xd, vd, ad):
         tau_prev, v_prev = c
         a_meas = (v - v_prev) / p.T
@@ -789,7 +581,7 @@ def _tdc_step(p: _Loop):
     return step
 
 
-def _tde_step(p: _Loop):
+def _tde_step(p: Loop):
     def step(c, x, v, xd, vd, ad):
         tau_prev, v_prev, a_prev = c
         a_hat = p.alpha * a_prev + (1.0 - p.alpha) * (v - v_prev) / p.T
@@ -815,15 +607,8 @@ def _per_step(name: str, value, n_steps: int, width: int | None = None) -> np.nd
 
 
 def simulate_linear(
-    law: str,
-    m: float,
-    d: float,
+    loop: Loop,
     *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
     x0: float,
     v0: float,
     n_steps: int,
@@ -832,7 +617,6 @@ def simulate_linear(
     tau_prev0: float = 0.0,
     v_prev0: float | None = None,
     a_hat0: float = 0.0,
-    **law_kw,
 ) -> LinearResponse:
     """Time simulation of one DOF's linear loop, sample by sample.
 
@@ -843,8 +627,7 @@ def simulate_linear(
 
     Parameters
     ----------
-    law, m, d, Mbar, Mbar_prime, K_P, K_D, T, **law_kw
-        As :func:`closed_loop_matrix`.
+    loop : Loop
     x0, v0 : float
         x(0), m (rad), and v(0), m/s (rad/s).
     n_steps : int
@@ -868,16 +651,16 @@ def simulate_linear(
         ``states[0]`` is the initial state ``[x0, v0, tau_prev0, v_prev0, a_hat0]``
         truncated to the law's state.
     """
-    p = _resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw)
+    p = loop
     if int(n_steps) != n_steps or n_steps < 0:
         raise ConfigError(f"n_steps must be a non-negative integer, got {n_steps!r}")
     n_steps = int(n_steps)
-    x, v = _finite("x0", x0), _finite("v0", v0)
+    x, v = finite("x0", x0), finite("v0", v0)
     w = _per_step("w", 0.0 if w is None else w, n_steps)
     ref = _per_step("ref", 0.0 if ref is None else ref, n_steps, 3)
-    v_prev = v if v_prev0 is None else _finite("v_prev0", v_prev0)
-    c = (_finite("tau_prev0", tau_prev0), v_prev, _finite("a_hat0", a_hat0))
-    names = _STATE_NAMES[p.law]
+    v_prev = v if v_prev0 is None else finite("v_prev0", v_prev0)
+    c = (finite("tau_prev0", tau_prev0), v_prev, finite("a_hat0", a_hat0))
+    names = p.state_names
     c = c[: len(names) - 2]
     step = _STEPS[p.law](p)
     Phi, Gam = zoh_plant(p.m, p.d, p.T)
@@ -906,26 +689,16 @@ def simulate_linear(
 # --------------------------------------------------------------------------- maps
 
 
-def spectral_radius_map(
-    law: str,
-    m: float,
-    d: float,
-    ratios: Sequence[float],
-    Ts: Sequence[float],
-    *,
-    K_P: float,
-    K_D: float,
-    **law_kw,
-) -> np.ndarray:
-    """ρ(A_cl) over a grid of M̄/m and sample time T, gains fixed.
+def spectral_radius_map(loop: Loop, ratios: Sequence[float], Ts: Sequence[float]) -> np.ndarray:
+    """ρ(A_cl) over a grid of M̄/m and sample time T, the other numbers of ``loop`` fixed.
 
     M̄ = ratio·m is held physical: for dtde M̄' = ratio·m/T changes with T.
     The Eq. (22) boundary is ratio = 2.
 
     Parameters
     ----------
-    law, m, d, K_P, K_D, **law_kw
-        As :func:`closed_loop_matrix`.
+    loop : Loop
+        Its ``Mbar`` and ``T`` are not used.
     ratios : (nr,) array_like
         M̄/m, dimensionless.
     Ts : (nT,) array_like
@@ -940,30 +713,19 @@ def spectral_radius_map(
     Ts = np.asarray(Ts, dtype=float).ravel()
     out = np.empty((ratios.size, Ts.size))
     for j, T in enumerate(Ts):
-        p = _resolve(law, m, d, m, None, K_P, K_D, T, law_kw)
+        p = replace(loop, Mbar=loop.m, T=T)
         for i, r in enumerate(ratios):
-            out[i, j] = _rho(_replace(p, Mbar=_finite("ratio", r) * p.m))
+            out[i, j] = _rho(replace(p, Mbar=finite("ratio", r) * p.m))
     return out
 
 
-def gain_map(
-    law: str,
-    m: float,
-    d: float,
-    K_Ps: Sequence[float],
-    K_Ds: Sequence[float],
-    *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    T: float,
-    **law_kw,
-) -> np.ndarray:
-    """ρ(A_cl) over a grid of K_P and K_D, M̄ and T fixed.
+def gain_map(loop: Loop, K_Ps: Sequence[float], K_Ds: Sequence[float]) -> np.ndarray:
+    """ρ(A_cl) over a grid of K_P and K_D, the other numbers of ``loop`` fixed.
 
     Parameters
     ----------
-    law, m, d, Mbar, Mbar_prime, T, **law_kw
-        As :func:`closed_loop_matrix`.
+    loop : Loop
+        Its ``K_P`` and ``K_D`` are not used.
     K_Ps : (nP,) array_like
         dtde: 1/s; tdc/tde: 1/s².
     K_Ds : (nD,) array_like
@@ -976,11 +738,11 @@ def gain_map(
     """
     K_Ps = np.asarray(K_Ps, dtype=float).ravel()
     K_Ds = np.asarray(K_Ds, dtype=float).ravel()
-    p = _resolve(law, m, d, Mbar, Mbar_prime, 0.0, 0.0, T, law_kw)
+    p = replace(loop, K_P=0.0, K_D=0.0)
     out = np.empty((K_Ps.size, K_Ds.size))
     for i, kp in enumerate(K_Ps):
         for j, kd in enumerate(K_Ds):
-            out[i, j] = _rho(_replace(p, K_P=_finite("K_P", kp), K_D=_finite("K_D", kd)))
+            out[i, j] = _rho(replace(p, K_P=finite("K_P", kp), K_D=finite("K_D", kd)))
     return out
 
 
@@ -1046,15 +808,8 @@ def draw_eq14_boundary(ax, K_Ps, K_Ds, T: float) -> None:
 
 
 def plot_stability_maps(
-    law: str,
-    m: float,
-    d: float,
+    loop: Loop,
     *,
-    Mbar: float | None = None,
-    Mbar_prime: float | None = None,
-    K_P: float,
-    K_D: float,
-    T: float,
     out_dir: str | Path,
     name: str = "dof",
     rotational: bool = False,
@@ -1063,7 +818,6 @@ def plot_stability_maps(
     K_Ps: Sequence[float] | None = None,
     K_Ds: Sequence[float] | None = None,
     dpi: int = 150,
-    **law_kw,
 ) -> tuple[Path, Path]:
     """Write two PNG stability maps of one DOF: (M̄/m, T) and (K_P, K_D).
 
@@ -1075,8 +829,8 @@ def plot_stability_maps(
 
     Parameters
     ----------
-    law, m, d, Mbar, Mbar_prime, K_P, K_D, T, **law_kw
-        As :func:`closed_loop_matrix`; they fix the operating point.
+    loop : Loop
+        The operating point.
     out_dir : str or Path
         Created if missing.
     name : str
@@ -1094,7 +848,7 @@ def plot_stability_maps(
     """
     from matplotlib.figure import Figure
 
-    p = _resolve(law, m, d, Mbar, Mbar_prime, K_P, K_D, T, law_kw)
+    p = loop
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     r0 = p.Mbar / p.m
@@ -1115,7 +869,7 @@ def plot_stability_maps(
     mu, du = ("kg·m²", "N·m·s/rad") if rotational else ("kg", "N·s/m")
     kp_u, kd_u = ("1/s", "–") if p.law == "dtde" else ("1/s²", "1/s")
     kd_v = f"{p.K_D:g}" if p.law == "dtde" else f"{p.K_D:g} {kd_u}"
-    extra = f", f_c = {law_kw['f_c']:g} Hz" if p.law == "tde" else ""
+    extra = f", f_c = {p.f_c:g} Hz" if p.law == "tde" else ""
     head = f"{p.law} law, DOF {name}: m = {p.m:g} {mu}, d = {p.d:g} {du}{extra}"
     op_label = (
         f"operating point (M̄' = {p.Mbar / p.T:g} {mu}/s)"
@@ -1127,7 +881,7 @@ def plot_stability_maps(
         out_dir / f"stability_{p.law}_{name}_gains.png",
     )
 
-    rho = spectral_radius_map(p.law, p.m, p.d, ratios, Ts, K_P=p.K_P, K_D=p.K_D, **law_kw)
+    rho = spectral_radius_map(p, ratios, Ts)
     fig = Figure(figsize=(7.5, 5.5), layout="constrained")
     ax = fig.add_subplot()
     _draw_rho(fig, ax, ratios, Ts, rho.T)
@@ -1139,7 +893,7 @@ def plot_stability_maps(
     ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
     fig.savefig(paths[0], dpi=dpi)
 
-    rho = gain_map(p.law, p.m, p.d, K_Ps, K_Ds, Mbar=p.Mbar, T=p.T, **law_kw)
+    rho = gain_map(p, K_Ps, K_Ds)
     fig = Figure(figsize=(7.5, 5.5), layout="constrained")
     ax = fig.add_subplot()
     _draw_rho(fig, ax, K_Ps, K_Ds, rho.T)
@@ -1210,7 +964,7 @@ def coupled_zoh_plant(M, D, T: float, B=None) -> tuple[np.ndarray, np.ndarray]:
     M = _square("M", M)
     n = M.shape[0]
     D = _square("D", D, n)
-    T = _positive("T", T)
+    T = positive("T", T)
     try:
         np.linalg.cholesky(0.5 * (M + M.T))
     except np.linalg.LinAlgError:
@@ -1273,18 +1027,13 @@ def coupled_closed_loop_matrix(
         k = 3, 4, 5 for dtde, tdc, tde. With diagonal M and D its eigenvalues
         are the union of the per-DOF loops' eigenvalues.
     """
-    law = _check_law(law)
+    law = check_law(law)
     Phi, Gam = coupled_zoh_plant(M, D, T, B)
     n = Gam.shape[1]
     Mb = _square("Mbar", Mbar, n)
     Kp = _square("K_P", K_P, n)
     Kd = _square("K_D", K_D, n)
-    unknown = sorted(set(law_kw) - set(_LAW_KW[law]))
-    if unknown:
-        raise ConfigError(
-            f"unknown keyword argument(s) {unknown} for law {law!r}; "
-            f"valid: {list(_LAW_KW[law]) or 'none'}"
-        )
+    check_law_kw(law, law_kw)
     eye, zero = np.eye(n), np.zeros((n, n))
     a_rows = None
     if law == "dtde":
@@ -1293,8 +1042,6 @@ def coupled_closed_loop_matrix(
     elif law == "tdc":
         K = np.hstack([-Mb @ Kp, -Mb @ (Kd + eye / T), eye, Mb / T])
     else:
-        if "f_c" not in law_kw:
-            raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
         f_c = np.broadcast_to(np.asarray(law_kw["f_c"], dtype=float), (n,))
         if not np.all(f_c > 0.0):
             raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {law_kw['f_c']!r}")

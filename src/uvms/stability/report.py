@@ -49,13 +49,14 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
 from . import linear as sa
+from .loop import Loop, positive
 
 __all__ = [
     "DEFAULT_FC",
@@ -84,10 +85,6 @@ DEFAULT_FC = 50.0
 _PROBE_SPEEDS = (0.1, 0.2)
 
 _GAIN_UNITS = {"dtde": ("1/s", "–"), "tdc": ("1/s²", "1/s"), "tde": ("1/s²", "1/s")}
-
-
-def _law_kw(law: str, f_c) -> dict:
-    return {"f_c": float(f_c)} if law == "tde" else {}
 
 
 # --------------------------------------------------------------------------- gains
@@ -122,14 +119,17 @@ class LawGains:
     controlled: np.ndarray
     source: str
 
-    def kw(self, i: int) -> dict:
-        """Keyword arguments of DOF ``i`` for :mod:`uvms.stability.linear` functions."""
-        return dict(
+    def loop(self, i: int, m: float, d: float) -> Loop:
+        """The :class:`~uvms.stability.loop.Loop` of DOF i: plant inertia m, damping d."""
+        return Loop(
+            self.law,
+            m,
+            d,
             Mbar=float(self.Mbar[i]),
             K_P=float(self.K_P[i]),
             K_D=float(self.K_D[i]),
             T=self.T,
-            **_law_kw(self.law, self.f_c[i]),
+            f_c=float(self.f_c[i]) if self.law == "tde" else None,
         )
 
     def to_dict(self) -> dict:
@@ -187,7 +187,7 @@ def law_gains(controller, *, f_c: float | None = None, n: int = 9) -> dict[str, 
         cl = (K_P, K_D)
         dt = (K_P * T, K_D * T - 1.0)
     if f_c is not None:
-        fc = np.full(n, sa._positive("f_c", f_c))
+        fc = np.full(n, positive("f_c", f_c))
     elif kind == "tde":
         fc = np.asarray(controller.accel_cutoff_hz, float)
     else:
@@ -374,7 +374,7 @@ def linearise_plant(
     """
     if not (isinstance(samples, int) and samples >= 2):
         raise ConfigError(f"samples must be an integer >= 2, got {samples!r}")
-    duration = sa._positive("duration", duration)
+    duration = positive("duration", duration)
     n = plant.dof
     g = np.ones(n) if input_gain is None else np.asarray(input_gain, float)
     if g.shape != (n,) or not np.all(g > 0):
@@ -486,7 +486,7 @@ def _pi_equivalent(m, d, gains: LawGains, i) -> PIEquivalent:
     T, Mbar = gains.T, gains.Mbar[i]
     K_P, K_D = gains.K_P[i], gains.K_D[i]
     kp, ki = (float(x) for x in sa.equivalent_pi_gains(Mbar / T, K_P, K_D, T))
-    A = sa.closed_loop_matrix("dtde", m, d, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T)
+    A = sa.closed_loop_matrix(gains.loop(i, m, d))
     exact = np.log(np.linalg.eigvals(A).astype(complex)) / T
     pi = np.roots([m, d, kp, ki]).astype(complex)
     best = None
@@ -788,10 +788,10 @@ def analyse(
         if ctrl:
             for law in LAWS:
                 lg = gains[law]
-                kw = lg.kw(i)
-                rho = sa.spectral_radius(law, m, d, **kw)
+                loop = lg.loop(i, m, d)
+                rho = sa.spectral_radius(loop)
                 rho_t = max(
-                    sa.spectral_radius(law, float(Mtraj[j, i]), float(dtraj[j, i]), **kw)
+                    sa.spectral_radius(replace(loop, m=float(Mtraj[j, i]), d=float(dtraj[j, i])))
                     for j in range(lin.t.size)
                 )
                 laws[law] = LawStability(
@@ -799,14 +799,10 @@ def analyse(
                     rate=math.log(rho) / T if rho > 0 else -math.inf,
                     rho_trajectory_max=rho_t,
                     margins=(
-                        sa.margin(law, m, d, span=span, per_decade=4, rtol=1e-5, **kw)
-                        if margins
-                        else None
+                        sa.margin(loop, span=span, per_decade=4, rtol=1e-5) if margins else None
                     ),
                     d_needed=(
-                        sa.min_damping(law, m, per_decade=4, rtol=1e-7, **kw)
-                        if margins
-                        else math.nan
+                        sa.min_damping(loop, per_decade=4, rtol=1e-7) if margins else math.nan
                     ),
                 )
             pi = _pi_equivalent(m, d, dt, i)
@@ -1096,8 +1092,8 @@ def plot_maps(
     paths = []
     for law in laws:
         lg = report.gains[law]
-        kw = lg.kw(i)
-        T0, Mb0, KP0, KD0 = kw.pop("T"), kw.pop("Mbar"), kw.pop("K_P"), kw.pop("K_D")
+        loop = lg.loop(i, m, d)
+        T0, Mb0, KP0, KD0 = loop.T, loop.Mbar, loop.K_P, loop.K_D
         ratios, Ts, K_Ps, K_Ds = _map_axes(report, law, i, resolution)
         kp_u, kd_u = _GAIN_UNITS[law]
         extra = f", f_c = {lg.f_c[i]:g} Hz" if law == "tde" else ""
@@ -1110,7 +1106,7 @@ def plot_maps(
                 if r.point.law == law and r.point.dof == dd.name
             ]
 
-        rho = sa.spectral_radius_map(law, m, d, ratios, Ts, K_P=KP0, K_D=KD0, **kw)
+        rho = sa.spectral_radius_map(loop, ratios, Ts)
         fig = Figure(figsize=(7.8, 5.6), layout="constrained")
         ax = fig.add_subplot()
         sa._draw_rho(fig, ax, ratios, Ts, rho.T)
@@ -1132,7 +1128,7 @@ def plot_maps(
         p1 = out_dir / f"stability-{law}-{dd.name}-mbar-T.png"
         atomic_savefig(fig, p1, dpi=dpi)
 
-        rho = sa.gain_map(law, m, d, K_Ps, K_Ds, Mbar=Mb0, T=T0, **kw)
+        rho = sa.gain_map(loop, K_Ps, K_Ds)
         fig = Figure(figsize=(7.8, 5.6), layout="constrained")
         ax = fig.add_subplot()
         sa._draw_rho(fig, ax, K_Ps, K_Ds, rho.T)

@@ -36,7 +36,8 @@ import numpy as np
 
 from ..errors import ConfigError
 from . import linear as sa
-from .report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt, _law_kw
+from .loop import Loop, positive
+from .report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt
 
 __all__ = [
     "CRITERION",
@@ -308,12 +309,12 @@ def _first_crossing_factor(f: Callable[[float], float], lo=1e-4, hi=1e4, per_dec
     return math.exp(0.5 * (a + b))
 
 
-def _scaled(law: str, m: float, d: float, name: str, **kw) -> Callable[[float], float]:
-    """g ↦ ρ with parameter ``name`` of ``kw`` scaled by g."""
-    base = kw[name]
+def _scaled(loop: Loop, name: str) -> Callable[[float], float]:
+    """g ↦ ρ with parameter ``name`` of ``loop`` scaled by g."""
+    base = getattr(loop, name)
 
     def f(g: float) -> float:
-        return sa.spectral_radius(law, m, d, **{**kw, name: base * g})
+        return sa.spectral_radius(dataclasses.replace(loop, **{name: base * g}))
 
     return f
 
@@ -368,8 +369,9 @@ def validation_points(
 
     def add(law, family, T, Mbar, K_P, K_D, d):
         lg = report.gains[law]
-        fc = _law_kw(law, lg.f_c[i])
-        rho = sa.spectral_radius(law, m, d, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T, **fc)
+        rho = sa.spectral_radius(
+            dataclasses.replace(lg.loop(i, m, d), Mbar=Mbar, K_P=K_P, K_D=K_D, T=T)
+        )
         vec = {k: np.array(getattr(lg, k), float) for k in ("Mbar", "K_P", "K_D")}
         vec["Mbar"][i], vec["K_P"][i], vec["K_D"][i] = Mbar, K_P, K_D
         if law == "dtde" and T != lg.T:  # the other DOFs keep their M̄' (what a user types)
@@ -402,7 +404,7 @@ def validation_points(
     for law in laws:
         lg = report.gains[law]
         T0, Mb0, KP0, KD0 = lg.T, float(lg.Mbar[i]), float(lg.K_P[i]), float(lg.K_D[i])
-        fc = _law_kw(law, lg.f_c[i])
+        loop0 = lg.loop(i, m, d0)
         r0 = Mb0 / m
         if "mbar_T" in families:
             if T_factors is not None:
@@ -412,7 +414,7 @@ def validation_points(
             for T in (f * T0 for f in factors):
                 add(law, "mbar_T", T, Mb0, KP0, KD0, d0)
                 g = _first_crossing_factor(
-                    _scaled(law, m, d0, "Mbar", Mbar=Mb0, K_P=KP0, K_D=KD0, T=T, **fc),
+                    _scaled(dataclasses.replace(loop0, T=T), "Mbar"),
                     lo=1.0,
                     hi=max(1e2, 100.0 / max(r0, 1e-12)),
                 )
@@ -431,15 +433,13 @@ def validation_points(
                     add(law, "mbar_T", T, r * m, KP0, KD0, d0)
         if "gains" in families:
             for KD in (KD0 / 6.0, KD0, 10.0 * KD0) if law == "dtde" else (KD0,):
-                g = _first_crossing_factor(
-                    _scaled(law, m, d0, "K_P", Mbar=Mb0, K_P=KP0, K_D=KD, T=T0, **fc)
-                )
+                g = _first_crossing_factor(_scaled(dataclasses.replace(loop0, K_D=KD), "K_P"))
                 if math.isnan(g):
                     continue
                 for f in (0.5, 2.0):
                     add(law, "gains", T0, Mb0, KP0 * g * f, KD, d0)
         if "damping" in families:
-            dn = sa.min_damping(law, m, Mbar=Mb0, K_P=KP0, K_D=KD0, T=T0, **fc)
+            dn = sa.min_damping(loop0)
             if math.isfinite(dn):
                 for f in (0.0, 0.5, 2.0) if dn > 0 else (0.0,):
                     add(law, "damping", T0, Mb0, KP0, KD0, f * dn)
@@ -569,8 +569,8 @@ def run_validation(
     from ..sim.disturbances import NoDisturbance
     from ..sim.references import WaypointTrajectory
 
-    duration = sa._positive("duration", duration)
-    kick = sa._positive("kick", kick)
+    duration = positive("duration", duration)
+    kick = positive("kick", kick)
     act = getattr(report.scenario, "actuation", None)
     sens = getattr(report.scenario, "sensing", None)
     if (act is not None and getattr(act, "kind", "direct") != "direct") or (
