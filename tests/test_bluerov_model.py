@@ -365,6 +365,7 @@ def _rigid_mass_diag(model_file, q_arm):
 
 def test_scenario_gains_are_stable_for_the_plant_and_twice_its_inertia(scenario, model_file):
     from uvms.stability.linear import spectral_radius
+    from uvms.stability.loop import Loop
 
     c = scenario["controller"]
     T = c["T"]
@@ -375,9 +376,10 @@ def test_scenario_gains_are_stable_for_the_plant_and_twice_its_inertia(scenario,
         assert np.all(Mp * T < 2 * m0)  # Eq. (22)
         for scale in (1.0, 1.5, 2.0):  # the arm's added mass and model error raise m_ii
             for i in range(10):
-                rho = spectral_radius(
+                loop = Loop(
                     "dtde", scale * m0[i], D_DESIGN[i], Mbar_prime=Mp[i], K_P=KP[i], K_D=KD[i], T=T
                 )
+                rho = spectral_radius(loop)
                 if KP[i] > 0:
                     assert rho < 1.0, (i, scale, rho)
                 else:  # no integral where there is no damping: neutral, never growing

@@ -161,7 +161,7 @@ def _bandwidths(joints):
 def _pid_rho(M, K_p, K_i, K_d):
     """Spectral radius of the coupled sampled loop: exact ZOH plant, the PID of uvms.control.pid
     (I(k) = I(k-1) + T K_i e(k), τ = K_p e + I(k) + K_d ė, true state), state [x, v, I(k-1)]."""
-    from uvms.stability.linear import coupled_zoh_plant
+    from uvms.stability.plant import coupled_zoh_plant
 
     n = len(K_p)
     Phi, Gam = coupled_zoh_plant(M, D_DESIGN, T)
@@ -175,7 +175,7 @@ def _pid_rho(M, K_p, K_i, K_d):
 
 
 def test_tdc_gains_follow_the_documented_rule_and_are_stable(mass_matrices):
-    from uvms.stability.linear import coupled_spectral_radius
+    from uvms.stability.coupled import coupled_spectral_radius
 
     c = _gains("tdc")
     m = np.minimum(*(np.diag(M) for M in mass_matrices))

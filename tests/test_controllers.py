@@ -15,8 +15,10 @@ from uvms.control.tde import TDE
 from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, run_setup, validate
 from uvms.scenarios.schema import controller_kinds
-from uvms.stability.linear import closed_loop_matrix, simulate_linear, zoh_plant
+from uvms.stability.linear import closed_loop_matrix
 from uvms.stability.loop import Loop
+from uvms.stability.plant import zoh_plant
+from uvms.stability.response import simulate_linear
 
 ONES = [1.0] * 9
 TABLES = {

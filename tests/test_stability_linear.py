@@ -12,8 +12,13 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from uvms.errors import ConfigError, PhysicsError, ShapeError
-from uvms.stability import linear as sa
-from uvms.stability.loop import Loop
+from uvms.stability.linear import closed_loop_matrix, dtde_jury, spectral_radius
+from uvms.stability.loop import LAWS, Loop, state_names
+from uvms.stability.maps import gain_map, plot_stability_maps, spectral_radius_map
+from uvms.stability.margins import margin, min_damping
+from uvms.stability.paper import eq14_roots, eq22_ok, equivalent_pi_gains, pi_damping_bound
+from uvms.stability.plant import zoh_plant
+from uvms.stability.response import simulate_linear
 
 # The paper's Section IV gains and the illustrative per-DOF inertia/damping.
 T_PAPER = 1e-3
@@ -31,7 +36,7 @@ def log_uniform(lo, hi):
 
 loop_params = st.fixed_dictionaries(
     {
-        "law": st.sampled_from(sa.LAWS),
+        "law": st.sampled_from(LAWS),
         "m": log_uniform(1e-4, 1e3),
         "d_over_m": st.one_of(st.just(0.0), log_uniform(1e-3, 1e2)),
         "T": log_uniform(1e-4, 1e-1),
@@ -59,10 +64,10 @@ def test_closed_loop_matrix_reproduces_simulation(p):
     x0, v0, tp, vp, ap = p["s0"]
     n = 200
     loop = Loop(p["law"], m, d, **common)
-    res = sa.simulate_linear(loop, x0=x0, v0=v0, n_steps=n, tau_prev0=tp * m, v_prev0=vp, a_hat0=ap)
-    A = sa.closed_loop_matrix(loop)
-    assert A.shape == (len(sa.state_names(p["law"])),) * 2
-    assert res.state_names == sa.state_names(p["law"])
+    res = simulate_linear(loop, x0=x0, v0=v0, n_steps=n, tau_prev0=tp * m, v_prev0=vp, a_hat0=ap)
+    A = closed_loop_matrix(loop)
+    assert A.shape == (len(state_names(p["law"])),) * 2
+    assert res.state_names == state_names(p["law"])
     s = res.states[0].copy()
     rec = np.empty_like(res.states)
     rec[0] = s
@@ -78,21 +83,21 @@ def test_closed_loop_matrix_reproduces_simulation(p):
 
 
 def test_mbar_and_mbar_prime_are_the_same_loop():
-    a = sa.closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar_prime=2.0, K_P=0.4, K_D=2.0, T=1e-3))
-    b = sa.closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar=2.0e-3, K_P=0.4, K_D=2.0, T=1e-3))
+    a = closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar_prime=2.0, K_P=0.4, K_D=2.0, T=1e-3))
+    b = closed_loop_matrix(Loop("dtde", 2.0, 0.5, Mbar=2.0e-3, K_P=0.4, K_D=2.0, T=1e-3))
     np.testing.assert_allclose(a, b, rtol=1e-15)
 
 
 def test_tde_without_filter_is_tdc():
     kw = dict(Mbar=3.0, K_P=25.0, K_D=10.0, T=2e-3)
     tdc_loop, tde_loop = Loop("tdc", 2.0, 1.0, **kw), Loop("tde", 2.0, 1.0, f_c=math.inf, **kw)
-    tdc = sa.simulate_linear(tdc_loop, x0=0.3, v0=-0.2, n_steps=400)
-    tde = sa.simulate_linear(tde_loop, x0=0.3, v0=-0.2, n_steps=400)
+    tdc = simulate_linear(tdc_loop, x0=0.3, v0=-0.2, n_steps=400)
+    tde = simulate_linear(tde_loop, x0=0.3, v0=-0.2, n_steps=400)
     np.testing.assert_allclose(tde.states[:, :4], tdc.states, rtol=1e-12, atol=1e-15)
     # The filter adds one state with eigenvalue α = 0.
-    ev_tdc = np.linalg.eigvals(sa.closed_loop_matrix(tdc_loop))
+    ev_tdc = np.linalg.eigvals(closed_loop_matrix(tdc_loop))
     ev_tdc = np.sort_complex(np.append(ev_tdc, 0.0))
-    ev_tde = np.linalg.eigvals(sa.closed_loop_matrix(tde_loop))
+    ev_tde = np.linalg.eigvals(closed_loop_matrix(tde_loop))
     ev_tde = np.sort_complex(ev_tde)
     np.testing.assert_allclose(ev_tde, ev_tdc, atol=1e-10)
 
@@ -119,7 +124,7 @@ def _rk4(m, d, tau, x, v, T, n=2000):
     [(342.0, 55.0, 1e-3), (1.0, 0.0, 0.1), (2e-4, 0.01, 1e-3), (0.05, 0.1, 0.05), (3.0, 30.0, 0.5)],
 )
 def test_zoh_matches_rk4(m, d, T):
-    Phi, Gam = sa.zoh_plant(m, d, T)
+    Phi, Gam = zoh_plant(m, d, T)
     for x, v, tau in [(0.0, 0.0, 1.0), (0.7, -1.3, 0.0), (-0.2, 0.4, -2.5)]:
         ref = _rk4(m, d, tau, x, v, T)
         got = Phi @ [x, v] + Gam * tau
@@ -127,7 +132,7 @@ def test_zoh_matches_rk4(m, d, T):
 
 
 def test_zoh_pure_mass_closed_form():
-    Phi, Gam = sa.zoh_plant(4.0, 0.0, 0.1)
+    Phi, Gam = zoh_plant(4.0, 0.0, 0.1)
     np.testing.assert_allclose(Phi, [[1.0, 0.1], [0.0, 1.0]], atol=1e-15)
     np.testing.assert_allclose(Gam, [0.1**2 / 8.0, 0.1 / 4.0], rtol=1e-14)
 
@@ -138,7 +143,7 @@ def test_zoh_pure_mass_closed_form():
 @pytest.mark.parametrize("m, K_P, K_D, T", [(5.0, 0.25, 1.0, 1e-3), (300.0, 1.0, 2.0, 1e-3)])
 def test_tdc_pure_mass_crosses_at_two_m(m, K_P, K_D, T):
     def f(r):
-        return sa.spectral_radius(Loop("tdc", m, 0.0, Mbar=r * m, K_P=K_P, K_D=K_D, T=T)) - 1.0
+        return spectral_radius(Loop("tdc", m, 0.0, Mbar=r * m, K_P=K_P, K_D=K_D, T=T)) - 1.0
 
     r_c = brentq(f, 1.5, 2.5, xtol=1e-12)
     assert abs(r_c - 2.0) < 0.01 * 2.0
@@ -146,11 +151,11 @@ def test_tdc_pure_mass_crosses_at_two_m(m, K_P, K_D, T):
     # flip condition: the exact crossing for a pure mass is 2 / (1 + K_D T / 2).
     assert r_c == pytest.approx(2.0 / (1.0 + 0.5 * K_D * T), rel=1e-9)
     ev = np.linalg.eigvals(
-        sa.closed_loop_matrix(Loop("tdc", m, 0.0, Mbar=1.001 * r_c * m, K_P=K_P, K_D=K_D, T=T))
+        closed_loop_matrix(Loop("tdc", m, 0.0, Mbar=1.001 * r_c * m, K_P=K_P, K_D=K_D, T=T))
     )
     lead = ev[np.argmax(np.abs(ev))]
     assert lead.real < -1.0 and abs(lead.imag) < 1e-9
-    mg = sa.margin(Loop("tdc", m, 0.0, Mbar=m, K_P=K_P, K_D=K_D, T=T))
+    mg = margin(Loop("tdc", m, 0.0, Mbar=m, K_P=K_P, K_D=K_D, T=T))
     assert mg.Mbar[1] == pytest.approx(r_c, rel=1e-5)
 
 
@@ -161,7 +166,7 @@ def test_eq22_ok_flags_exactly_outside_open_interval():
     rng = np.random.default_rng(22)
     M = 10.0 ** rng.uniform(-4, 3, size=(7, 1))
     r = np.array([-1.0, 0.0, 1e-9, 0.5, 1.0, 1.999, 2.0, 2.001, 5.0])
-    ok = sa.eq22_ok(r * M, M)
+    ok = eq22_ok(r * M, M)
     assert ok.shape == (7, r.size)
     expected = np.broadcast_to((r > 0.0) & (r < 2.0), ok.shape)
     np.testing.assert_array_equal(ok, expected)
@@ -171,13 +176,13 @@ def test_eq22_ok_flags_exactly_outside_open_interval():
 
 def test_eq22_ok_rejects_bad_input():
     with pytest.raises(PhysicsError):
-        sa.eq22_ok([1.0], [0.0])
+        eq22_ok([1.0], [0.0])
     with pytest.raises(ShapeError):
-        sa.eq22_ok(np.ones(3), np.ones(4))
+        eq22_ok(np.ones(3), np.ones(4))
 
 
 def test_eq14_roots_at_paper_gains():
-    roots = sa.eq14_roots(0.4, 3.0, 1e-3)
+    roots = eq14_roots(0.4, 3.0, 1e-3)
     assert roots.shape == (2,)
     # z² + 2z − 2.9996 = 0  ⇒  z = −1 ± √3.9996
     assert roots[0] == pytest.approx(-2.99989999749975, abs=1e-12)
@@ -185,14 +190,14 @@ def test_eq14_roots_at_paper_gains():
     assert np.sum(roots) == pytest.approx(-2.0)
     assert np.prod(roots) == pytest.approx(1e-3 * 0.4 - 3.0)
     # Eq. (14) taken literally is unstable; the exact loop at the same gains is not.
-    rho = sa.spectral_radius(Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3))
+    rho = spectral_radius(Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3))
     assert rho < 1.0 < abs(roots[0])
 
 
 def test_eq14_roots_vectorised_and_complex():
     K_P = np.array([[0.4], [4e3]])
     K_D = np.array([3.0, 0.05, 1.0])
-    roots = sa.eq14_roots(K_P, K_D, 1e-3)
+    roots = eq14_roots(K_P, K_D, 1e-3)
     assert roots.shape == (2, 3, 2)
     for i in range(2):
         for j in range(3):
@@ -213,9 +218,9 @@ def test_equivalent_pi_poles_match_discrete_eigenvalues():
     for T in (1e-3, 1e-4):
         Mp = Kp * T / (1.0 + K_D)
         K_P = Ki * T / Mp
-        kp_eq, ki_eq = sa.equivalent_pi_gains(Mp, K_P, K_D, T)
+        kp_eq, ki_eq = equivalent_pi_gains(Mp, K_P, K_D, T)
         assert (kp_eq, ki_eq) == (pytest.approx(Kp), pytest.approx(Ki))
-        A = sa.closed_loop_matrix(Loop("dtde", m, d, Mbar_prime=Mp, K_P=K_P, K_D=K_D, T=T))
+        A = closed_loop_matrix(Loop("dtde", m, d, Mbar_prime=Mp, K_P=K_P, K_D=K_D, T=T))
         s = np.sort_complex(np.log(np.linalg.eigvals(A).astype(complex)) / T)
         errs.append(np.max(np.abs(s - cont)) / np.max(np.abs(cont)))
     assert errs[1] < 1e-7
@@ -228,8 +233,8 @@ def test_dtde_jury_matches_closed_loop(p):
     m, d, T = p["m"], p["d_over_m"] * p["m"], p["T"]
     kw = dict(Mbar=p["ratio"] * m, K_P=p["K_P"], K_D=p["K_D"], T=T)
     loop = Loop("dtde", m, d, **kw)
-    A = sa.closed_loop_matrix(loop)
-    jury = sa.dtde_jury(loop)
+    A = closed_loop_matrix(loop)
+    jury = dtde_jury(loop)
     np.testing.assert_allclose(jury.coeffs, np.poly(A), rtol=1e-7, atol=1e-9)
     rho = np.max(np.abs(np.linalg.eigvals(A)))
     assume(abs(rho - 1.0) > 1e-9)
@@ -240,11 +245,11 @@ def test_dtde_jury_matches_closed_loop(p):
 def test_min_damping_is_the_pi_bound_for_paper_gains(i):
     kw = dict(Mbar_prime=MP_PAPER[i], K_P=KP_PAPER[i], K_D=KD_PAPER[i], T=T_PAPER)
     loop = Loop("dtde", M_ILL[i], 0.0, **kw)
-    d_min = sa.min_damping(loop)
-    assert d_min == pytest.approx(sa.pi_damping_bound(M_ILL[i], KP_PAPER[i], KD_PAPER[i]), rel=1e-7)
-    assert sa.spectral_radius(loop) > 1.0
-    assert sa.spectral_radius(replace(loop, d=1.001 * d_min)) < 1.0
-    assert sa.spectral_radius(replace(loop, d=0.999 * d_min)) > 1.0
+    d_min = min_damping(loop)
+    assert d_min == pytest.approx(pi_damping_bound(M_ILL[i], KP_PAPER[i], KD_PAPER[i]), rel=1e-7)
+    assert spectral_radius(loop) > 1.0
+    assert spectral_radius(replace(loop, d=1.001 * d_min)) < 1.0
+    assert spectral_radius(replace(loop, d=0.999 * d_min)) > 1.0
 
 
 # ---------------------------------------------------------------- margins and maps
@@ -252,7 +257,7 @@ def test_min_damping_is_the_pi_bound_for_paper_gains(i):
 
 def test_margin_dtde_vehicle_x():
     kw = dict(Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3)
-    mg = sa.margin(Loop("dtde", 342.0, 55.0, **kw))
+    mg = margin(Loop("dtde", 342.0, 55.0, **kw))
     assert mg.rho < 1.0
     # d > m K_P/(1 + K_D) ⇒ K_P may grow by (1 + K_D) d/(m K_P), K_D shrink to m K_P/d − 1.
     assert mg.K_P[1] == pytest.approx(4.0 * 55.0 / (342.0 * 0.4), rel=1e-5)
@@ -260,9 +265,7 @@ def test_margin_dtde_vehicle_x():
     assert mg.K_P[0] == math.inf
     jury_flip = brentq(
         lambda g: (
-            sa.dtde_jury(
-                Loop("dtde", 342.0, 55.0, **{**kw, "Mbar_prime": 6.0 * g})
-            ).minus_p_at_minus_1
+            dtde_jury(Loop("dtde", 342.0, 55.0, **{**kw, "Mbar_prime": 6.0 * g})).minus_p_at_minus_1
         ),
         1e3,
         1e6,
@@ -271,7 +274,7 @@ def test_margin_dtde_vehicle_x():
 
 
 def test_margin_of_unstable_loop_is_nan():
-    mg = sa.margin(Loop("dtde", 1.5, 0.5, Mbar_prime=2.0, K_P=0.8, K_D=0.05, T=1e-3))
+    mg = margin(Loop("dtde", 1.5, 0.5, Mbar_prime=2.0, K_P=0.8, K_D=0.05, T=1e-3))
     assert mg.rho > 1.0
     assert all(math.isnan(f) for f in (*mg.Mbar, *mg.K_P, *mg.K_D))
 
@@ -280,23 +283,21 @@ def test_maps_index_order_and_values():
     ratios, Ts = np.array([1e-4, 0.5, 1.0, 3.0]), np.array([1e-3, 1e-2])
     # The map replaces the loop's M̄ and T by the grid's.
     tdc = Loop("tdc", 2.0, 1.0, Mbar=7.0, K_P=25.0, K_D=10.0, T=5.0)
-    rmap = sa.spectral_radius_map(tdc, ratios, Ts)
+    rmap = spectral_radius_map(tdc, ratios, Ts)
     assert rmap.shape == (4, 2)
-    assert rmap[2, 1] == sa.spectral_radius(replace(tdc, Mbar=2.0, T=1e-2))
+    assert rmap[2, 1] == spectral_radius(replace(tdc, Mbar=2.0, T=1e-2))
     assert rmap[3, 0] > 1.0 > rmap[1, 0]
     K_Ps, K_Ds = np.array([0.1, 1.0, 10.0]), np.array([0.05, 3.0])
-    gmap = sa.gain_map(
-        Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=9.0, K_D=9.0, T=1e-3), K_Ps, K_Ds
-    )
+    gmap = gain_map(Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=9.0, K_D=9.0, T=1e-3), K_Ps, K_Ds)
     assert gmap.shape == (3, 2)
-    assert gmap[0, 1] == sa.spectral_radius(
+    assert gmap[0, 1] == spectral_radius(
         Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.1, K_D=3.0, T=1e-3)
     )
     assert gmap[2, 0] > 1.0 > gmap[0, 0]
 
 
 def test_plot_stability_maps_writes_pngs(tmp_path):
-    paths = sa.plot_stability_maps(
+    paths = plot_stability_maps(
         Loop("dtde", 342.0, 55.0, Mbar_prime=6.0, K_P=0.4, K_D=3.0, T=1e-3),
         out_dir=tmp_path / "maps",
         name="x",
@@ -324,7 +325,7 @@ def test_plot_stability_maps_writes_pngs(tmp_path):
 )
 def test_constant_disturbance_is_rejected(law, kw):
     w = 3.0
-    res = sa.simulate_linear(Loop(law, 1.0, 4.0, T=1e-3, **kw), x0=0.1, v0=0.0, n_steps=40000, w=w)
+    res = simulate_linear(Loop(law, 1.0, 4.0, T=1e-3, **kw), x0=0.1, v0=0.0, n_steps=40000, w=w)
     assert abs(res.x[-1]) < 1e-6
     assert res.tau[-1] == pytest.approx(-w, abs=1e-5)
 
@@ -334,7 +335,7 @@ def test_tracking_reference_is_followed():
     t = np.arange(n) * T
     ref = np.stack([np.sin(t), np.cos(t), -np.sin(t)], axis=1)
     loop = Loop("tdc", 2.0, 1.0, Mbar=2.0, K_P=400.0, K_D=40.0, T=T)
-    res = sa.simulate_linear(loop, x0=0.0, v0=1.0, n_steps=n, ref=ref)
+    res = simulate_linear(loop, x0=0.0, v0=1.0, n_steps=n, ref=ref)
     assert np.max(np.abs(res.x[n // 2 : n] - ref[n // 2 :, 0])) < 1e-2
 
 
@@ -360,8 +361,8 @@ def test_bad_inputs_are_named():
     with pytest.raises(PhysicsError, match="d must be >= 0"):
         replace(Loop("tdc", 1.0, 0.0, Mbar=1.0, **base), d=-0.1)
     with pytest.raises(ShapeError, match="w"):
-        sa.simulate_linear(
+        simulate_linear(
             Loop("tdc", 1.0, 0.0, Mbar=1.0, **base), x0=0, v0=0, n_steps=5, w=np.ones(4)
         )
     with pytest.raises(ConfigError, match="dtde"):
-        sa.dtde_jury(Loop("tdc", 1.0, 0.0, Mbar=1.0, **base))
+        dtde_jury(Loop("tdc", 1.0, 0.0, Mbar=1.0, **base))

@@ -12,17 +12,22 @@ import pytest
 from uvms.cli import main
 from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, validate
-from uvms.stability import linear as sa
-from uvms.stability import report as sr
 from uvms.stability import validation as sv
-from uvms.stability.loop import Loop
+from uvms.stability.coupled import coupled_closed_loop_matrix, coupled_spectral_radius
+from uvms.stability.gains import law_gains
+from uvms.stability.linear import closed_loop_matrix
+from uvms.stability.loop import LAWS, Loop
+from uvms.stability.maps import plot_maps
+from uvms.stability.paper import eq14_roots
+from uvms.stability.plant import dof_damping, linearise_plant
+from uvms.stability.scenario import analyse_scenario
 
 X, Q2 = 0, 5
 
 
 def _report(overrides=None, **kw):
     kw.setdefault("samples", 5)
-    return sr.analyse_scenario("paper-sim", overrides, **kw)
+    return analyse_scenario("paper-sim", overrides, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +63,7 @@ def test_inertia_is_the_plants_diagonal_inertia(report, setup):
 def test_damping_extraction_matches_parameters_and_force_derivative(setup):
     plant = setup.plant
     z0 = setup.reference.sample([0.0])[0, 0]
-    d_lin, d_quad = sr.dof_damping(plant, z0)
+    d_lin, d_quad = dof_damping(plant, z0)
     p = plant.params
     np.testing.assert_allclose(d_lin[:4], p.vehicle.linear_damping, rtol=1e-9)
     np.testing.assert_allclose(d_lin[4:], p.arm.joint_damping, rtol=1e-7, atol=1e-9)
@@ -87,19 +92,19 @@ def test_bare_plant_has_no_damping():
 
 
 def test_speed_linearises_the_quadratic_damping(setup):
-    lin = sr.linearise_plant(setup.plant, setup.reference, duration=20.0, samples=2, speed=0.2)
+    lin = linearise_plant(setup.plant, setup.reference, duration=20.0, samples=2, speed=0.2)
     np.testing.assert_allclose(lin.d, lin.d_linear + 0.4 * lin.d_quadratic)
-    peak = sr.linearise_plant(setup.plant, setup.reference, duration=16.0, samples=17,
+    peak = linearise_plant(setup.plant, setup.reference, duration=16.0, samples=17,
                               speed="peak")  # fmt: skip
     # Heave has no heading mixing: its peak reference speed is the quintic's 1.875·0.5 m / 12 s.
     assert peak.speed[2] == pytest.approx(1.875 * 0.5 / 12.0, rel=1e-3)
     # Along the reference, the damping is linearised at each instant's reference speed.
     assert np.all(peak.d_traj[:, 2] >= peak.d_linear[2] - 1e-9)
     mid = int(np.argmin(np.abs(peak.t - 8.0)))  # the heave move's midpoint: peak speed
-    d_lin, d_quad = sr.dof_damping(setup.plant, setup.reference.sample([8.0])[0, 0])
+    d_lin, d_quad = dof_damping(setup.plant, setup.reference.sample([8.0])[0, 0])
     assert peak.d_traj[mid, 2] == pytest.approx(d_lin[2] + 2 * d_quad[2] * peak.speed[2], rel=1e-6)
     with pytest.raises(ConfigError, match="speed"):
-        sr.linearise_plant(setup.plant, setup.reference, duration=20.0, speed="fast")
+        linearise_plant(setup.plant, setup.reference, duration=20.0, speed="fast")
 
 
 # ---------------------------------------------------------------- the paper's conditions
@@ -122,7 +127,7 @@ def test_eq22_flags_exactly_the_dofs_outside(report):
 
 def test_eq14_roots_as_published(report):
     x = report.dof("x")
-    np.testing.assert_allclose(x.eq14_roots, sa.eq14_roots(0.4, 3.0, 1e-3), rtol=1e-14)
+    np.testing.assert_allclose(x.eq14_roots, eq14_roots(0.4, 3.0, 1e-3), rtol=1e-14)
     assert not x.eq14_ok and abs(x.eq14_roots[0]) == pytest.approx(3.0, rel=1e-3)
     assert report.dof("q2").eq14_ok  # K_D = 0.05 < 1
 
@@ -132,7 +137,7 @@ def test_eq14_roots_as_published(report):
 
 def test_paper_gains_are_stable_but_slow(report):
     for d in report.dofs:
-        for law in sr.LAWS:
+        for law in LAWS:
             assert d.laws[law].rho < 1.0, (d.name, law)
         assert d.laws["dtde"].d_needed == pytest.approx(d.pi.d_needed, rel=1e-6)
     x = report.dof("x").laws["dtde"]
@@ -144,15 +149,15 @@ def test_paper_gains_are_stable_but_slow(report):
 
 def test_tdc_is_dtde_plus_acceleration_feedback():
     sc = load_scenario("paper-sim")
-    g = sr.law_gains(sc.controller)
+    g = law_gains(sc.controller)
     T = 1e-3
     np.testing.assert_allclose(g["tdc"].K_P, np.asarray(sc.controller.K_P) / T)
     np.testing.assert_allclose(g["tdc"].K_D, (1.0 + np.asarray(sc.controller.K_D)) / T)
     np.testing.assert_allclose(g["tdc"].Mbar, g["dtde"].Mbar)
     # With the mapped gains the two laws' control rows differ only by the
     # acceleration feedback M̄(v(k) − v(k−1))/T.
-    a = sa.closed_loop_matrix(g["dtde"].loop(Q2, m=3.0, d=1.0))
-    b = sa.closed_loop_matrix(g["tdc"].loop(Q2, m=3.0, d=1.0))
+    a = closed_loop_matrix(g["dtde"].loop(Q2, m=3.0, d=1.0))
+    b = closed_loop_matrix(g["tdc"].loop(Q2, m=3.0, d=1.0))
     Mbar = g["dtde"].Mbar[Q2]
     np.testing.assert_allclose(b[2, :3], a[2, :] - [0, Mbar / T, 0], rtol=1e-12)
     assert b[2, 3] == pytest.approx(Mbar / T)
@@ -160,7 +165,7 @@ def test_tdc_is_dtde_plus_acceleration_feedback():
     data = sc.model_dump(mode="json")
     data["controller"] = {"kind": "tdc", "T": T, "Mbar": g["tdc"].Mbar.tolist(),
                           "K_P": g["tdc"].K_P.tolist(), "K_D": g["tdc"].K_D.tolist()}  # fmt: skip
-    back = sr.law_gains(validate(data).controller)
+    back = law_gains(validate(data).controller)
     np.testing.assert_allclose(back["dtde"].K_P, sc.controller.K_P, rtol=1e-12)
     np.testing.assert_allclose(back["dtde"].K_D, sc.controller.K_D, rtol=1e-12, atol=1e-12)
 
@@ -179,12 +184,12 @@ def test_coupled_loop_reduces_to_per_dof_when_decoupled():
     m, d = np.array([3.0, 0.5, 200.0]), np.array([1.0, 0.2, 40.0])
     Mb, KP, KD = np.array([0.01, 0.7, 100.0]), np.array([0.4, 30, 2.0]), np.array([3, 0.05, 1.0])
     for law, kw in [("dtde", {}), ("tdc", {}), ("tde", {"f_c": [30.0, 50.0, math.inf]})]:
-        ev = np.linalg.eigvals(sa.coupled_closed_loop_matrix(law, m, d, Mbar=Mb, K_P=KP, K_D=KD,
+        ev = np.linalg.eigvals(coupled_closed_loop_matrix(law, m, d, Mbar=Mb, K_P=KP, K_D=KD,
                                                              T=1e-3, **kw))  # fmt: skip
         ref = []
         for i in range(3):
             k = {"f_c": kw["f_c"][i]} if kw else {}
-            A = sa.closed_loop_matrix(
+            A = closed_loop_matrix(
                 Loop(law, m[i], d[i], Mbar=Mb[i], K_P=KP[i], K_D=KD[i], T=1e-3, **k)
             )
             ref += list(np.linalg.eigvals(A))
@@ -201,7 +206,7 @@ def test_coupled_flip_uses_the_effective_inertia(report):
     def rho(r):
         Mbar = np.array(g.Mbar)
         Mbar[Q2] = r * m_eff
-        return sa.coupled_spectral_radius("dtde", M, report.plant.d_linear, Mbar=Mbar,
+        return coupled_spectral_radius("dtde", M, report.plant.d_linear, Mbar=Mbar,
                                           K_P=g.K_P, K_D=g.K_D, T=T)  # fmt: skip
 
     lim = 4.0 / (1.0 + g.K_D[Q2])
@@ -248,7 +253,7 @@ def test_cli_bad_arguments_exit_2(args, needle, tmp_path, capsys):
 
 
 def test_maps_are_written(report, tmp_path):
-    paths = sr.plot_maps(report, "q2", tmp_path, laws=["dtde"], resolution=0.1, dpi=40)
+    paths = plot_maps(report, "q2", tmp_path, laws=["dtde"], resolution=0.1, dpi=40)
     assert [p.name for p in paths] == [
         "stability-dtde-q2-mbar-T.png",
         "stability-dtde-q2-gains.png",

@@ -4,7 +4,7 @@ Prints a per-DOF table (the paper's Eq. (22) and Eq. (14) as published, the
 exact sampled-data loop's spectral radius for dtde/tdc/tde, margins, the
 damping each law needs) and writes ``stability.json`` and the stability maps
 into the output directory. ``--validate`` adds nonlinear 9-DOF simulations at
-points on both sides of every predicted boundary (:mod:`uvms.stability.report`).
+points on both sides of every predicted boundary (:mod:`uvms.stability.validation`).
 """
 
 from __future__ import annotations
@@ -115,7 +115,7 @@ def _speed(text: str):
 
 
 def _laws(text: str) -> list[str]:
-    from ..stability.linear import LAWS
+    from ..stability.loop import LAWS
 
     laws = [s.strip() for s in text.split(",") if s.strip()]
     bad = [s for s in laws if s not in LAWS]
@@ -151,7 +151,7 @@ def _single_threaded_blas() -> None:
 def cmd_stability(args) -> int:
     _single_threaded_blas()
     from .. import __version__
-    from ..stability import report as sr
+    from ..stability.scenario import analyse_scenario
 
     speed = _speed(args.speed)
     laws = _laws(args.laws)
@@ -163,7 +163,7 @@ def cmd_stability(args) -> int:
             raise ConfigError(f"--{name} must be a finite number > 0, got {v!r}")
     t0 = time.perf_counter()
     _log(args, f"analysing {args.scenario} ...")
-    report = sr.analyse_scenario(
+    report = analyse_scenario(
         args.scenario, args.set, speed=speed, f_c=args.fc, samples=args.samples
     )
     dof_names = [d.name for d in report.dofs]  # the scenario plant's DOFs
@@ -188,8 +188,9 @@ def cmd_stability(args) -> int:
 def _analyse_into(args, report, laws, out, rd, t0) -> int:
     from .. import __version__
     from ..io import atomic_write_json, git_revision
-    from ..stability import report as sr
     from ..stability import validation as sv
+    from ..stability.maps import plot_maps
+    from ..stability.summary import format_summary
 
     validation = None
     if args.validate:
@@ -232,7 +233,7 @@ def _analyse_into(args, report, laws, out, rd, t0) -> int:
     figures = []
     if not args.no_figures:
         _log(args, f"drawing maps of DOF {args.dof} ...")
-        figures = sr.plot_maps(report, args.dof, out, laws=laws, validation=validation)
+        figures = plot_maps(report, args.dof, out, laws=laws, validation=validation)
         if validation is not None and (validation.runs or validation.coupling_runs):
             figures.append(sv.plot_validation(validation, out / "stability-validation.png"))
 
@@ -253,7 +254,7 @@ def _analyse_into(args, report, laws, out, rd, t0) -> int:
     atomic_write_json(out / "stability.json", data)
     rd.finish("complete")
 
-    print(sr.format_summary(report, validation))
+    print(format_summary(report, validation))
     print(
         f"results in {out}/ (stability.json{', ' + str(len(figures)) + ' maps' if figures else ''})"
     )

@@ -24,7 +24,7 @@ so â is the exact zero-order-hold discretisation of ``ω_c⁻¹ â̇ + â = ξ�
 (ω_c = 2π f_c): the design (gains, f_c) is continuous-time and does not
 change with T. ``f_c = inf`` gives α = 0 and reduces the law to
 :mod:`uvms.control.tdc` exactly. This is the ``"tde"`` law of
-:mod:`uvms.stability.linear`, here with the 9-DOF kinematics (J⁻¹ = Jᵀ,
+:mod:`uvms.stability.loop`, here with the 9-DOF kinematics (J⁻¹ = Jᵀ,
 J̇ξ the rotation-rate term, see :mod:`uvms.control.tdc`).
 
 State (:class:`TDEState`): ξ(k−1) and â(k−1). Units: M̄ kg (kg·m²),

@@ -50,7 +50,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uvms.errors import ConfigError, PhysicsError
+from ..errors import ConfigError, PhysicsError
 
 __all__ = ["LAWS", "Loop", "gain_units", "state_names"]
 

@@ -1,6 +1,6 @@
 """Nonlinear validation of the per-DOF stability predictions.
 
-:mod:`uvms.stability.report` predicts, per DOF, whether the exact
+:mod:`uvms.stability.scenario` predicts, per DOF, whether the exact
 sampled-data loop is stable (ρ < 1). This module checks the predictions
 against the full nonlinear 9-DOF simulation:
 
@@ -35,9 +35,18 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from . import linear as sa
-from .loop import Loop, positive
-from .report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt
+from ..io import atomic_savefig
+from ..scenarios.loader import build, run_setup, validate
+from ..scenarios.schema import controller_kinds
+from ..sim.disturbances import NoDisturbance
+from ..sim.references import WaypointTrajectory
+from .coupled import controlled_spectral_radius
+from .linear import spectral_radius
+from .loop import LAWS, Loop, positive
+from .margins import min_damping
+from .paper import eq14_roots, eq22_ok
+from .report import StabilityReport, json_ready
+from .summary import fmt
 
 __all__ = [
     "CRITERION",
@@ -210,9 +219,9 @@ class Validation:
             p = r.point
             L.append(
                 f"{p.law:>5} {p.dof:>4} {p.family:>8} {p.ratio:>9.3g} {p.T:>8.2g} {p.K_P:>9.4g} "
-                f"{p.K_D:>9.4g} {p.d:>8.4g} {_fmt(p.rho, '.8f'):>11} "
+                f"{p.K_D:>9.4g} {p.d:>8.4g} {fmt(p.rho, '.8f'):>11} "
                 f"{'stable' if p.predicted_stable else 'unstable':>9} {r.outcome:>9} "
-                f"{_fmt(r.growth, '.3g'):>9} {'yes' if r.agree else 'NO':>5}"
+                f"{fmt(r.growth, '.3g'):>9} {'yes' if r.agree else 'NO':>5}"
             )
         n = self.points
         L.append(
@@ -263,7 +272,7 @@ class Validation:
             }
 
         c = self.coupling_runs
-        return _clean(
+        return json_ready(
             {
                 "points": self.points,
                 "agree": self.agree,
@@ -314,7 +323,7 @@ def _scaled(loop: Loop, name: str) -> Callable[[float], float]:
     base = getattr(loop, name)
 
     def f(g: float) -> float:
-        return sa.spectral_radius(dataclasses.replace(loop, **{name: base * g}))
+        return spectral_radius(dataclasses.replace(loop, **{name: base * g}))
 
     return f
 
@@ -369,7 +378,7 @@ def validation_points(
 
     def add(law, family, T, Mbar, K_P, K_D, d):
         lg = report.gains[law]
-        rho = sa.spectral_radius(
+        rho = spectral_radius(
             dataclasses.replace(lg.loop(i, m, d), Mbar=Mbar, K_P=K_P, K_D=K_D, T=T)
         )
         vec = {k: np.array(getattr(lg, k), float) for k in ("Mbar", "K_P", "K_D")}
@@ -379,10 +388,10 @@ def validation_points(
             vec["Mbar"][others] *= T / lg.T
         dvec = np.array(report.plant.d_linear, float)
         dvec[i] = d
-        rc = _coupled_rho(law, lg, report.plant.M, dvec, T=T, **vec)
+        rc = controlled_spectral_radius(law, lg, report.plant.M, dvec, T=T, **vec)
         e14 = None
         if law == "dtde":
-            e14 = bool(np.max(np.abs(sa.eq14_roots(K_P, K_D, T))) < 1.0)
+            e14 = bool(np.max(np.abs(eq14_roots(K_P, K_D, T))) < 1.0)
         pts.append(
             ValidationPoint(
                 law=law,
@@ -396,7 +405,7 @@ def validation_points(
                 ratio=float(Mbar / m),
                 rho=rho,
                 rho_coupled=rc,
-                eq22_ok=bool(sa.eq22_ok(Mbar, m)),
+                eq22_ok=bool(eq22_ok(Mbar, m)),
                 eq14_ok=e14,
             )
         )
@@ -439,7 +448,7 @@ def validation_points(
                 for f in (0.5, 2.0):
                     add(law, "gains", T0, Mb0, KP0 * g * f, KD, d0)
         if "damping" in families:
-            dn = sa.min_damping(loop0)
+            dn = min_damping(loop0)
             if math.isfinite(dn):
                 for f in (0.0, 0.5, 2.0) if dn > 0 else (0.0,):
                     add(law, "damping", T0, Mb0, KP0, KD0, f * dn)
@@ -524,8 +533,6 @@ def _point_scenario(report: StabilityReport, p: ValidationPoint) -> dict:
 
 def available_laws() -> dict[str, str]:
     """Laws whose controllers the scenario loader can build: ``{law: ""}`` or a reason."""
-    from ..scenarios.schema import controller_kinds
-
     kinds = controller_kinds()
     return {law: "" if law in kinds else "no controller of this kind is registered" for law in LAWS}
 
@@ -565,10 +572,6 @@ def run_validation(
     -------
     Validation
     """
-    from ..scenarios.loader import build, run_setup, validate
-    from ..sim.disturbances import NoDisturbance
-    from ..sim.references import WaypointTrajectory
-
     duration = positive("duration", duration)
     kick = positive("kick", kick)
     act = getattr(report.scenario, "actuation", None)
@@ -637,9 +640,7 @@ def plot_validation(validation: Validation, path: str | Path, *, dpi: int = 120)
     :func:`classify` (divergent runs that stopped early are drawn at the top).
     Agreement means the point lies in the lower-left or upper-right quadrant.
     """
-    from matplotlib.figure import Figure
-
-    from ..io import atomic_savefig
+    from matplotlib.figure import Figure  # plotting loads only when used
 
     fig = Figure(figsize=(7.8, 5.6), layout="constrained")
     ax = fig.add_subplot()
