@@ -176,6 +176,7 @@ def _pid_rho(M, K_p, K_i, K_d):
 
 def test_tdc_gains_follow_the_documented_rule_and_are_stable(mass_matrices):
     from uvms.stability.coupled import coupled_spectral_radius
+    from uvms.stability.gains import LawGains
 
     c = _gains("tdc")
     m = np.minimum(*(np.diag(M) for M in mass_matrices))
@@ -192,12 +193,12 @@ def test_tdc_gains_follow_the_documented_rule_and_are_stable(mass_matrices):
         tde_error = np.eye(10) - np.linalg.solve(M, np.diag(Mbar))
         assert np.max(np.abs(np.linalg.eigvals(tde_error))) < 1
         for s in (1.0, 1.5, 2.0):
-            rho = coupled_spectral_radius("tdc", s * M, D_DESIGN, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T)
+            rho = coupled_spectral_radius(LawGains("tdc", T, Mbar, K_P, K_D), s * M, D_DESIGN)
             assert rho < 1.0, (s, rho)
     # and the next bandwidth up (30 rad/s on the joints) is not, over 1-2x M: why 20 was chosen
     w30 = _bandwidths(30.0)
-    kw = dict(Mbar=Mbar, K_P=w30**2, K_D=2 * w30, T=T)
-    rho30 = [coupled_spectral_radius("tdc", s * M, D_DESIGN, **kw)
+    g30 = LawGains("tdc", T, Mbar, K_P=w30**2, K_D=2 * w30)
+    rho30 = [coupled_spectral_radius(g30, s * M, D_DESIGN)
              for M in mass_matrices for s in (1.0, 1.5, 2.0)]  # fmt: skip
     assert max(rho30) > 1.0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, validate
 from uvms.stability import validation as sv
 from uvms.stability.coupled import coupled_closed_loop_matrix, coupled_spectral_radius
-from uvms.stability.gains import law_gains
+from uvms.stability.gains import LawGains, law_gains
 from uvms.stability.linear import closed_loop_matrix
 from uvms.stability.loop import LAWS, Loop
 from uvms.stability.maps import plot_maps
@@ -184,8 +185,8 @@ def test_coupled_loop_reduces_to_per_dof_when_decoupled():
     m, d = np.array([3.0, 0.5, 200.0]), np.array([1.0, 0.2, 40.0])
     Mb, KP, KD = np.array([0.01, 0.7, 100.0]), np.array([0.4, 30, 2.0]), np.array([3, 0.05, 1.0])
     for law, kw in [("dtde", {}), ("tdc", {}), ("tde", {"f_c": [30.0, 50.0, math.inf]})]:
-        ev = np.linalg.eigvals(coupled_closed_loop_matrix(law, m, d, Mbar=Mb, K_P=KP, K_D=KD,
-                                                             T=1e-3, **kw))  # fmt: skip
+        gains = LawGains(law, 1e-3, Mbar=Mb, K_P=KP, K_D=KD, **kw)
+        ev = np.linalg.eigvals(coupled_closed_loop_matrix(gains, m, d))
         ref = []
         for i in range(3):
             k = {"f_c": kw["f_c"][i]} if kw else {}
@@ -206,8 +207,7 @@ def test_coupled_flip_uses_the_effective_inertia(report):
     def rho(r):
         Mbar = np.array(g.Mbar)
         Mbar[Q2] = r * m_eff
-        return coupled_spectral_radius("dtde", M, report.plant.d_linear, Mbar=Mbar,
-                                          K_P=g.K_P, K_D=g.K_D, T=T)  # fmt: skip
+        return coupled_spectral_radius(replace(g, Mbar=Mbar, T=T), M, report.plant.d_linear)
 
     lim = 4.0 / (1.0 + g.K_D[Q2])
     assert rho(0.97 * lim) < 1.0 < rho(1.03 * lim)

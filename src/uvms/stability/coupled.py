@@ -3,32 +3,23 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from ..errors import PhysicsError
+from ..errors import ConfigError, PhysicsError
 from .gains import LawGains
-from .loop import check_law, check_law_kw
+from .loop import check_law
 from .plant import as_square, coupled_zoh_plant
 
 __all__ = [
     "coupled_closed_loop_matrix",
     "coupled_spectral_radius",
+    "controlled_spectral_radius",
 ]
 
 
-def coupled_closed_loop_matrix(
-    law: str,
-    M,
-    D,
-    *,
-    Mbar,
-    K_P,
-    K_D,
-    T: float,
-    B=None,
-    **law_kw,
-) -> np.ndarray:
+def coupled_closed_loop_matrix(gains: LawGains, M, D, B=None) -> np.ndarray:
     r"""Regulation closed loop of all DOFs at once, with the plant's full M and D.
 
     The per-DOF loop (:func:`closed_loop_matrix`) takes one diagonal entry
@@ -43,21 +34,17 @@ def coupled_closed_loop_matrix(
 
     Parameters
     ----------
-    law : {"dtde", "tdc", "tde"}
+    gains : LawGains
+        The law, T and the per-DOF gains: ``Mbar`` (M̄, not M̄', kg or kg·m²;
+        (n,) or (n, n)), ``K_P``, ``K_D`` (law units, (n,) or (n, n)) and, for
+        tde, ``f_c`` (Hz, scalar or (n,)). ``controlled`` is not used: every
+        DOF is in the loop (:func:`controlled_spectral_radius` drops the others).
     M : (n, n) array_like
         kg (kg·m²), SPD.
     D : (n, n) or (n,) array_like
         N·s/m (N·m·s/rad).
-    Mbar : (n,) or (n, n) array_like
-        M̄ (not M̄'), kg (kg·m²); for dtde M̄' = M̄/T.
-    K_P, K_D : (n,) or (n, n) array_like
-        Per-law units as in :func:`closed_loop_matrix`.
-    T : float
-        Sample time, s.
     B : (n,) or (n, n) array_like, optional
         Input gain, as :func:`coupled_zoh_plant`; M̄ is then in command units.
-    **law_kw
-        ``f_c`` (Hz, scalar or (n,)) for ``"tde"``; nothing else.
 
     Returns
     -------
@@ -65,13 +52,14 @@ def coupled_closed_loop_matrix(
         k = 3, 4, 5 for dtde, tdc, tde. With diagonal M and D its eigenvalues
         are the union of the per-DOF loops' eigenvalues.
     """
-    law = check_law(law)
+    law, T = check_law(gains.law), gains.T
     Phi, Gam = coupled_zoh_plant(M, D, T, B)
     n = Gam.shape[1]
-    Mb = as_square("Mbar", Mbar, n)
-    Kp = as_square("K_P", K_P, n)
-    Kd = as_square("K_D", K_D, n)
-    check_law_kw(law, law_kw)
+    Mb = as_square("Mbar", gains.Mbar, n)
+    Kp = as_square("K_P", gains.K_P, n)
+    Kd = as_square("K_D", gains.K_D, n)
+    if law == "tde" and gains.f_c is None:
+        raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
     eye, zero = np.eye(n), np.zeros((n, n))
     a_rows = None
     if law == "dtde":
@@ -80,9 +68,9 @@ def coupled_closed_loop_matrix(
     elif law == "tdc":
         K = np.hstack([-Mb @ Kp, -Mb @ (Kd + eye / T), eye, Mb / T])
     else:
-        f_c = np.broadcast_to(np.asarray(law_kw["f_c"], dtype=float), (n,))
+        f_c = np.broadcast_to(np.asarray(gains.f_c, dtype=float), (n,))
         if not np.all(f_c > 0.0):
-            raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {law_kw['f_c']!r}")
+            raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {gains.f_c!r}")
         alpha = np.diag(np.exp(-2.0 * np.pi * f_c * T))
         g = (eye - alpha) / T
         a_rows = np.hstack([zero, g, zero, -g, alpha])
@@ -99,40 +87,44 @@ def coupled_closed_loop_matrix(
     return A
 
 
-def coupled_spectral_radius(law: str, M, D, *, Mbar, K_P, K_D, T: float, B=None, **law_kw) -> float:
+def coupled_spectral_radius(gains: LawGains, M, D, B=None) -> float:
     """ρ of :func:`coupled_closed_loop_matrix` (``inf`` if it overflows). Same parameters."""
     with np.errstate(all="ignore"):
-        A = coupled_closed_loop_matrix(law, M, D, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T, B=B, **law_kw)
+        A = coupled_closed_loop_matrix(gains, M, D, B)
     if not np.all(np.isfinite(A)):
         return math.inf
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def controlled_spectral_radius(
-    law, lg: LawGains, M, d, *, Mbar=None, K_P=None, K_D=None, T=None
-) -> float:
-    """Coupled ρ over the controlled DOFs (uncontrolled ones are free and τ = 0)."""
-    c = np.flatnonzero(lg.controlled)
-    Mbar = lg.Mbar if Mbar is None else Mbar
-    K_P = lg.K_P if K_P is None else K_P
-    K_D = lg.K_D if K_D is None else K_D
-    T = lg.T if T is None else T
+def controlled_spectral_radius(gains: LawGains, M, d) -> float:
+    """Coupled ρ over the controlled DOFs of ``gains`` (uncontrolled ones are free, τ = 0).
+
+    Parameters
+    ----------
+    gains : LawGains
+        ``controlled`` None means every DOF.
+    M : (n, n) array_like
+        Inertia, kg (kg·m²).
+    d : (n,) array_like
+        Linear damping per DOF, N·s/m (N·m·s/rad).
+    """
+    lg = gains
+    ctrl = np.ones(len(lg.Mbar), bool) if lg.controlled is None else np.asarray(lg.controlled)
+    c = np.flatnonzero(ctrl)
     # An uncontrolled DOF drifts freely (pure integrator in position): eliminate it
     # by the Schur complement of its inertia, as it carries no feedback.
     M = np.asarray(M, float)
-    u = np.flatnonzero(~np.asarray(lg.controlled))
+    u = np.flatnonzero(~ctrl)
     if u.size:
         M = M[np.ix_(c, c)] - M[np.ix_(c, u)] @ np.linalg.solve(M[np.ix_(u, u)], M[np.ix_(u, c)])
     else:
         M = M[np.ix_(c, c)]
-    kw = {"f_c": np.asarray(lg.f_c)[c]} if law == "tde" else {}
-    return coupled_spectral_radius(
-        law,
-        0.5 * (M + M.T),
-        np.asarray(d, float)[c],
-        Mbar=np.asarray(Mbar)[c],
-        K_P=np.asarray(K_P)[c],
-        K_D=np.asarray(K_D)[c],
-        T=T,
-        **kw,
+    sub = replace(
+        lg,
+        Mbar=np.asarray(lg.Mbar)[c],
+        K_P=np.asarray(lg.K_P)[c],
+        K_D=np.asarray(lg.K_D)[c],
+        f_c=np.asarray(lg.f_c)[c] if lg.law == "tde" else None,
+        controlled=None,
     )
+    return coupled_spectral_radius(sub, 0.5 * (M + M.T), np.asarray(d, float)[c])

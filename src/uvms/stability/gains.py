@@ -43,9 +43,11 @@ class LawGains:
         M̄ (not M̄'), kg (kg·m²); for dtde M̄' = M̄/T.
     K_P, K_D : (n,) ndarray
         dtde: 1/s and dimensionless; tdc/tde: 1/s² and 1/s.
-    f_c : (n,) ndarray
-        tde's acceleration-filter cutoff, Hz (``inf`` for the others).
-    controlled : (n,) ndarray of bool
+    f_c : (n,) ndarray or None
+        tde's acceleration-filter cutoff, Hz (:func:`law_gains`: ``inf`` for
+        the others); needed for tde only.
+    controlled : (n,) ndarray of bool or None
+        None: every DOF.
     source : str
         ``"scenario"`` or how the gains were mapped from it.
     """
@@ -55,9 +57,9 @@ class LawGains:
     Mbar: np.ndarray
     K_P: np.ndarray
     K_D: np.ndarray
-    f_c: np.ndarray
-    controlled: np.ndarray
-    source: str
+    f_c: np.ndarray | None = None
+    controlled: np.ndarray | None = None
+    source: str = ""
 
     def loop(self, i: int, m: float, d: float) -> Loop:
         """The :class:`~uvms.stability.loop.Loop` of DOF i: plant inertia m, damping d."""

@@ -195,7 +195,7 @@ def analyse(
     coupled, coupled_t = {}, {}
     for law in LAWS:
         rhos = [
-            controlled_spectral_radius(law, gains[law], lin.M_traj[j], lin.d_linear)
+            controlled_spectral_radius(gains[law], lin.M_traj[j], lin.d_linear)
             for j in range(lin.t.size)
         ]
         coupled[law] = rhos[0]

@@ -388,7 +388,7 @@ def validation_points(
             vec["Mbar"][others] *= T / lg.T
         dvec = np.array(report.plant.d_linear, float)
         dvec[i] = d
-        rc = controlled_spectral_radius(law, lg, report.plant.M, dvec, T=T, **vec)
+        rc = controlled_spectral_radius(dataclasses.replace(lg, T=T, **vec), report.plant.M, dvec)
         e14 = None
         if law == "dtde":
             e14 = bool(np.max(np.abs(eq14_roots(K_P, K_D, T))) < 1.0)
