@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 from uvms.errors import ConfigError, PhysicsError, ShapeError
 from uvms.stability.linear import closed_loop_matrix, dtde_jury, spectral_radius
-from uvms.stability.loop import LAWS, Loop, state_names
+from uvms.stability.loop import Loop, linear_laws, state_names
 from uvms.stability.maps import gain_map, plot_stability_maps, spectral_radius_map
 from uvms.stability.margins import margin, min_damping
 from uvms.stability.paper import eq14_roots, eq22_ok, equivalent_pi_gains, pi_damping_bound
@@ -36,7 +36,7 @@ def log_uniform(lo, hi):
 
 loop_params = st.fixed_dictionaries(
     {
-        "law": st.sampled_from(LAWS),
+        "law": st.sampled_from(linear_laws()),
         "m": log_uniform(1e-4, 1e3),
         "d_over_m": st.one_of(st.just(0.0), log_uniform(1e-3, 1e2)),
         "T": log_uniform(1e-4, 1e-1),

@@ -15,9 +15,9 @@ from uvms.errors import ConfigError
 from uvms.scenarios.loader import build, load_scenario, validate
 from uvms.stability import validation as sv
 from uvms.stability.coupled import coupled_closed_loop_matrix, coupled_spectral_radius
-from uvms.stability.gains import LawGains, law_gains
+from uvms.stability.gains import LAWS, LawGains, law_gains
 from uvms.stability.linear import closed_loop_matrix
-from uvms.stability.loop import LAWS, Loop
+from uvms.stability.loop import Loop
 from uvms.stability.maps import plot_maps
 from uvms.stability.paper import eq14_roots
 from uvms.stability.plant import dof_damping, linearise_plant

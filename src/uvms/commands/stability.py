@@ -115,7 +115,7 @@ def _speed(text: str):
 
 
 def _laws(text: str) -> list[str]:
-    from ..stability.loop import LAWS
+    from ..stability.gains import LAWS
 
     laws = [s.strip() for s in text.split(",") if s.strip()]
     bad = [s for s in laws if s not in LAWS]

@@ -58,8 +58,8 @@ def coupled_closed_loop_matrix(gains: LawGains, M, D, B=None) -> np.ndarray:
     Mb = as_square("Mbar", gains.Mbar, n)
     Kp = as_square("K_P", gains.K_P, n)
     Kd = as_square("K_D", gains.K_D, n)
-    if law == "tde" and gains.f_c is None:
-        raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
+    if gains.has_filter and gains.f_c is None:
+        raise ConfigError(f"law {law!r} needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
     eye, zero = np.eye(n), np.zeros((n, n))
     a_rows = None
     if law == "dtde":
@@ -124,7 +124,7 @@ def controlled_spectral_radius(gains: LawGains, M, d) -> float:
         Mbar=np.asarray(lg.Mbar)[c],
         K_P=np.asarray(lg.K_P)[c],
         K_D=np.asarray(lg.K_D)[c],
-        f_c=np.asarray(lg.f_c)[c] if lg.law == "tde" else None,
+        f_c=np.asarray(lg.f_c)[c] if lg.has_filter else None,
         controlled=None,
     )
     return coupled_spectral_radius(sub, 0.5 * (M + M.T), np.asarray(d, float)[c])

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from .loop import LAWS, Loop, gain_units, positive
+from .loop import Loop, gain_units, linear_spec, positive
 
 __all__ = [
     "DEFAULT_FC",
@@ -25,6 +25,12 @@ __all__ = [
     "LawGains",
 ]
 
+
+#: The laws a report compares, at the same M̄ and with gains mapped from the
+#: scenario's law (:func:`law_gains`). The mapping is a relation between these
+#: three laws, so it is written here; any other kind with a ``SPEC.linear`` is
+#: analysed on its own through a :class:`~uvms.stability.loop.Loop`.
+LAWS = ("dtde", "tdc", "tde")
 
 #: tde's acceleration-filter cutoff when the scenario does not set one, Hz.
 DEFAULT_FC = 50.0
@@ -71,8 +77,13 @@ class LawGains:
             K_P=float(self.K_P[i]),
             K_D=float(self.K_D[i]),
             T=self.T,
-            f_c=float(self.f_c[i]) if self.law == "tde" else None,
+            f_c=float(self.f_c[i]) if self.has_filter else None,
         )
+
+    @property
+    def has_filter(self) -> bool:
+        """The law takes an acceleration-filter cutoff f_c (``SPEC.linear.law_kw``)."""
+        return "f_c" in linear_spec(self.law).law_kw
 
     def to_dict(self) -> dict:
         out = {
@@ -85,7 +96,7 @@ class LawGains:
         }
         if self.law == "dtde":
             out["Mbar_prime"] = (self.Mbar / self.T).tolist()
-        if self.law == "tde":
+        if self.has_filter:
             out["f_c_hz"] = self.f_c.tolist()
         return out
 
@@ -148,7 +159,8 @@ def law_gains(controller, *, f_c: float | None = None, n: int = 9) -> dict[str, 
             src = "the scenario's tdc gains, acceleration filtered at f_c"
         if law == "tdc" and kind == "tde":
             src = "the scenario's tde gains without the filter"
-        arrays = [a.copy() for a in (Mbar, kp, kd, fc if law == "tde" else inf, ctrl)]
+        has_fc = "f_c" in linear_spec(law).law_kw
+        arrays = [a.copy() for a in (Mbar, kp, kd, fc if has_fc else inf, ctrl)]
         for a in arrays:
             a.setflags(write=False)
         out[law] = LawGains(law, T, *arrays, source=src)

@@ -35,8 +35,11 @@ arguments, accepted for every law: ``Mbar`` (M̄, kg or kg·m², the quantity
 bounded by Eq. (22)) or ``Mbar_prime`` (the paper's M̄' = M̄/T, kg/s, the
 number printed in Sections IV and V). It always stores the physical M̄.
 
-State orderings of the regulation recursion ``s(k+1) = A_cl s(k)``
-(see :func:`state_names`):
+Which laws have a sampled form, their state, their extra keyword arguments
+and their gain units are read from each controller's ``SPEC.linear``
+(:class:`uvms.framework.specs.LinearSpec`) through the catalogue
+(:mod:`uvms.framework.catalog`); nothing here lists the kinds. State orderings
+of the regulation recursion ``s(k+1) = A_cl s(k)`` (see :func:`state_names`):
 
 - ``"dtde"``: ``[x(k), v(k), τ(k−1)]``
 - ``"tdc"``:  ``[x(k), v(k), τ(k−1), v(k−1)]``
@@ -47,26 +50,29 @@ Units: m (rad), m/s (rad/s), N (N·m), m/s² (rad/s²).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 from ..errors import ConfigError, PhysicsError
+from ..framework import catalog
+from ..framework.specs import LinearSpec
 
-__all__ = ["LAWS", "Loop", "gain_units", "state_names"]
+__all__ = ["Loop", "gain_units", "linear_laws", "linear_spec", "state_names"]
 
-LAWS = ("dtde", "tdc", "tde")
 
-_STATE_NAMES = {
-    "dtde": ("x", "v", "tau_prev"),
-    "tdc": ("x", "v", "tau_prev", "v_prev"),
-    "tde": ("x", "v", "tau_prev", "v_prev", "a_hat_prev"),
-}
+@functools.cache
+def linear_laws() -> tuple[str, ...]:
+    """The catalogued controller kinds with a sampled single-DOF form (``SPEC.linear``).
 
-# Keyword arguments a law takes beyond M̄, K_P, K_D and T.
-_LAW_KW = {"dtde": (), "tdc": (), "tde": ("f_c",)}
+    Imports the controller modules on the first call only.
+    """
+    return tuple(k for k, s in catalog.specs("controller").items() if s.linear is not None)
 
-# (K_P, K_D) units of each law, as printed.
-_GAIN_UNITS = {"dtde": ("1/s", "–"), "tdc": ("1/s²", "1/s"), "tde": ("1/s²", "1/s")}
+
+def linear_spec(law: str) -> LinearSpec:
+    """``SPEC.linear`` of controller kind ``law`` (ConfigError if it has none)."""
+    return catalog.controller(check_law(law)).linear
 
 
 # --------------------------------------------------------------------------- checks
@@ -100,22 +106,25 @@ def nonnegative(name: str, value) -> float:
 
 
 def check_law(law) -> str:
-    """``law`` if it is one of :data:`LAWS`, else a ConfigError listing them."""
-    if law not in LAWS:
-        raise ConfigError(f"law must be one of {LAWS}, got {law!r}")
+    """``law`` if it is one of :func:`linear_laws`, else a ConfigError listing them."""
+    laws = linear_laws()
+    if law not in laws:
+        raise ConfigError(f"law must be one of {laws}, got {law!r}")
     return law
 
 
 def check_law_kw(law: str, law_kw) -> None:
     """Reject keyword arguments ``law`` does not take, naming the valid ones."""
-    unknown = sorted(set(law_kw) - set(_LAW_KW[law]))
+    valid = linear_spec(law).law_kw
+    unknown = sorted(set(law_kw) - set(valid))
     if unknown:
         raise ConfigError(
-            f"unknown keyword argument(s) {unknown} for law {law!r}; "
-            f"valid: {list(_LAW_KW[law]) or 'none'}"
+            f"unknown keyword argument(s) {unknown} for law {law!r}; valid: {list(valid) or 'none'}"
         )
-    if law == "tde" and "f_c" not in law_kw:
-        raise ConfigError("law 'tde' needs f_c, the filter cutoff in Hz (> 0, inf allowed)")
+    missing = [k for k in valid if k not in law_kw]
+    if missing:
+        what = ", the filter cutoff in Hz (> 0, inf allowed)" if missing == ["f_c"] else ""
+        raise ConfigError(f"law {law!r} needs {', '.join(missing)}{what}")
 
 
 def state_names(law: str) -> tuple[str, ...]:
@@ -132,12 +141,12 @@ def state_names(law: str) -> tuple[str, ...]:
         ``"a_hat_prev"`` for tde. At sample k these are x(k), v(k), τ(k−1),
         v(k−1), â(k−1).
     """
-    return _STATE_NAMES[check_law(law)]
+    return linear_spec(law).state_names
 
 
 def gain_units(law: str) -> tuple[str, str]:
     """Units of ``law``'s (K_P, K_D) as printed: ``("1/s", "–")`` for dtde, 1/s² and 1/s else."""
-    return _GAIN_UNITS[check_law(law)]
+    return linear_spec(law).gain_units
 
 
 # --------------------------------------------------------------------------- the loop
@@ -170,7 +179,8 @@ class Loop:
         As given; ``Mbar`` is always the physical M̄ (``Mbar_prime · T`` if
         that was given).
     f_c : float or None
-        tde's cutoff, Hz; None for the other laws.
+        The acceleration-filter cutoff of a law that takes one (tde), Hz;
+        None for the others.
 
     ``dataclasses.replace(loop, d=...)`` gives a validated copy with one
     number changed.
@@ -210,8 +220,12 @@ class Loop:
         Mb = finite("Mbar", Mbar) if Mbar is not None else finite("Mbar_prime", Mbar_prime) * T
         law_kw = {k: v for k, v in law_kw.items() if v is not None}
         check_law_kw(law, law_kw)
+        if set(law_kw) - {"f_c"}:
+            raise ConfigError(
+                f"law {law!r} takes {sorted(law_kw)}; a Loop carries a filter cutoff f_c only"
+            )
         f_c = None
-        if law == "tde":
+        if "f_c" in law_kw:
             try:
                 f_c = float(law_kw["f_c"])
             except (TypeError, ValueError):
@@ -229,7 +243,7 @@ class Loop:
 
     @property
     def alpha(self) -> float:
-        """tde's filter pole α = exp(−2π f_c T); 0 for the other laws."""
+        """The filter pole α = exp(−2π f_c T) (tde); 0 for a law without a filter."""
         if self.f_c is None:
             return 0.0
         return math.exp(-2.0 * math.pi * self.f_c * self.T)
@@ -242,4 +256,4 @@ class Loop:
     @property
     def state_names(self) -> tuple[str, ...]:
         """:func:`state_names` of the law."""
-        return _STATE_NAMES[self.law]
+        return linear_spec(self.law).state_names

@@ -15,8 +15,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..io import atomic_savefig
+from .gains import LAWS
 from .linear import spectral_radius
-from .loop import LAWS, Loop, finite, gain_units
+from .loop import Loop, finite, gain_units
 from .paper import eq14_roots
 from .report import StabilityReport
 
@@ -207,9 +208,9 @@ def plot_stability_maps(
     K_Ps, K_Ds = np.asarray(K_Ps, float), np.asarray(K_Ds, float)
 
     mu, du = ("kg·m²", "N·m·s/rad") if rotational else ("kg", "N·s/m")
-    kp_u, kd_u = ("1/s", "–") if p.law == "dtde" else ("1/s²", "1/s")
+    kp_u, kd_u = gain_units(p.law)
     kd_v = f"{p.K_D:g}" if p.law == "dtde" else f"{p.K_D:g} {kd_u}"
-    extra = f", f_c = {p.f_c:g} Hz" if p.law == "tde" else ""
+    extra = f", f_c = {p.f_c:g} Hz" if p.f_c is not None else ""
     head = f"{p.law} law, DOF {name}: m = {p.m:g} {mu}, d = {p.d:g} {du}{extra}"
     op_label = (
         f"operating point (M̄' = {p.Mbar / p.T:g} {mu}/s)"
@@ -331,7 +332,7 @@ def plot_maps(
         T0, Mb0, KP0, KD0 = loop.T, loop.Mbar, loop.K_P, loop.K_D
         ratios, Ts, K_Ps, K_Ds = _map_axes(report, law, i, resolution)
         kp_u, kd_u = gain_units(law)
-        extra = f", f_c = {lg.f_c[i]:g} Hz" if law == "tde" else ""
+        extra = f", f_c = {loop.f_c:g} Hz" if loop.f_c is not None else ""
         head = f"{law} law, DOF {dd.name}: M_ii = {m:.4g} {mu}, d = {d:.4g} {du}{extra}"
         pts = []
         if validation is not None:

@@ -3,7 +3,7 @@
 Independent of :func:`uvms.stability.linear.closed_loop_matrix`, so the two
 can be checked against each other: the plant is propagated by
 :func:`uvms.stability.plant.zoh_plant` and each law is evaluated as written
-in :mod:`uvms.stability.loop` (``"dtde"``: Eq. (11)).
+by its controller's ``SPEC.linear.scalar_step`` (``"dtde"``: Eq. (11)).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from .loop import Loop, finite
+from .loop import Loop, finite, linear_spec
 from .plant import zoh_plant
 
 __all__ = [
@@ -56,40 +56,6 @@ class LinearResponse:
     def v(self) -> np.ndarray:
         """Velocity v(k), m/s (rad/s), shape (n_steps + 1,)."""
         return self.states[:, 1]
-
-
-def _dtde_step(p: Loop):
-    Mp = p.Mbar / p.T
-
-    def step(c, x, v, xd, vd, ad):
-        # Eq. (11), J = 1
-        tau = c[0] + Mp * (vd + p.K_D * (vd - v) + p.K_P * (xd - x) - v)
-        return tau, (tau,)
-
-    return step
-
-
-def _tdc_step(p: Loop):
-    def step(c, x, v, xd, vd, ad):
-        tau_prev, v_prev = c
-        a_meas = (v - v_prev) / p.T
-        tau = tau_prev + p.Mbar * (ad + p.K_D * (vd - v) + p.K_P * (xd - x) - a_meas)
-        return tau, (tau, v)
-
-    return step
-
-
-def _tde_step(p: Loop):
-    def step(c, x, v, xd, vd, ad):
-        tau_prev, v_prev, a_prev = c
-        a_hat = p.alpha * a_prev + (1.0 - p.alpha) * (v - v_prev) / p.T
-        tau = tau_prev + p.Mbar * (ad + p.K_D * (vd - v) + p.K_P * (xd - x) - a_hat)
-        return tau, (tau, v, a_hat)
-
-    return step
-
-
-_STEPS = {"dtde": _dtde_step, "tdc": _tdc_step, "tde": _tde_step}
 
 
 def _per_step(name: str, value, n_steps: int, width: int | None = None) -> np.ndarray:
@@ -160,7 +126,7 @@ def simulate_linear(
     c = (finite("tau_prev0", tau_prev0), v_prev, finite("a_hat0", a_hat0))
     names = p.state_names
     c = c[: len(names) - 2]
-    step = _STEPS[p.law](p)
+    step = linear_spec(p.law).scalar_step(p.Mbar, p.K_P, p.K_D, p.T, **p.law_kw)
     Phi, Gam = zoh_plant(p.m, p.d, p.T)
 
     states = np.empty((n_steps + 1, len(names)))

@@ -38,9 +38,8 @@ import numpy as np
 
 from ..scenarios.loader import build, build_actuation, load_scenario
 from .coupled import controlled_spectral_radius
-from .gains import LawGains, law_gains
+from .gains import LAWS, LawGains, law_gains
 from .linear import closed_loop_matrix, spectral_radius
-from .loop import LAWS
 from .margins import margin, min_damping
 from .paper import eq14_roots, eq22_ok, equivalent_pi_gains, pi_damping_bound
 from .plant import linearise_plant

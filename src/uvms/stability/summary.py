@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .loop import LAWS
+from .gains import LAWS
 from .margins import Margins
 from .report import StabilityReport
 

@@ -41,8 +41,9 @@ from ..scenarios.schema import controller_kinds
 from ..sim.disturbances import NoDisturbance
 from ..sim.references import WaypointTrajectory
 from .coupled import controlled_spectral_radius
+from .gains import LAWS
 from .linear import spectral_radius
-from .loop import LAWS, Loop, positive
+from .loop import Loop, positive
 from .margins import min_damping
 from .paper import eq14_roots, eq22_ok
 from .report import StabilityReport, json_ready
@@ -649,7 +650,7 @@ def plot_validation(validation: Validation, path: str | Path, *, dpi: int = 120)
     def sl(x):
         return math.copysign(math.log10(1.0 + abs(x) / 1e-3), x)
 
-    colors = {"dtde": "tab:blue", "tdc": "tab:orange", "tde": "tab:green"}
+    colors = {law: f"C{k}" for k, law in enumerate(LAWS)}  # the default colour cycle
     top = 0.0
     for r in runs:
         if math.isfinite(r.rate):
