@@ -12,7 +12,13 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from uvms.errors import ConfigError, PhysicsError, ShapeError
-from uvms.stability.linear import closed_loop_matrix, dtde_jury, spectral_radius
+from uvms.stability.linear import (
+    closed_loop_matrix,
+    control_rows,
+    dtde_jury,
+    spectral_radius,
+    step_rows,
+)
 from uvms.stability.loop import Loop, linear_laws, state_names
 from uvms.stability.maps import gain_map, plot_stability_maps, spectral_radius_map
 from uvms.stability.margins import margin, min_damping
@@ -80,6 +86,19 @@ def test_closed_loop_matrix_reproduces_simulation(p):
     assert rel < 1e-9, rel
     # The recorded τ(k−1) column is the command the simulation applied.
     np.testing.assert_allclose(res.states[1:, 2], res.tau, rtol=0, atol=0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(loop_params)
+def test_closed_form_rows_match_the_controllers_scalar_step(p):
+    # The closed forms of A_cl's control rows against the law as each controller's
+    # SPEC.linear.scalar_step writes it (stepped once from each unit state).
+    m, d, T = p["m"], p["d_over_m"] * p["m"], p["T"]
+    loop = Loop(p["law"], m, d, Mbar=p["ratio"] * m, K_P=p["K_P"], K_D=p["K_D"], T=T, **_kw(p))
+    closed, stepped = control_rows(loop), step_rows(loop)
+    assert closed.shape == stepped.shape == (len(loop.state_names) - 2, len(loop.state_names))
+    scale = np.max(np.abs(closed), axis=1, keepdims=True)
+    np.testing.assert_allclose(stepped / scale, closed / scale, rtol=0, atol=1e-12)
 
 
 def test_mbar_and_mbar_prime_are_the_same_loop():

@@ -32,29 +32,74 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from .loop import Loop
+from .loop import Loop, linear_spec
 from .plant import zoh_plant
 
 __all__ = [
     "closed_loop_matrix",
+    "control_rows",
+    "step_rows",
     "dtde_jury",
     "DTDEJury",
     "spectral_radius",
 ]
 
 
-def _control_rows(p: Loop) -> tuple[np.ndarray, np.ndarray | None]:
-    """Row ``K`` with τ(k) = K·s(k) (regulation), and the row giving â(k) for tde."""
-    T, Mb = p.T, p.Mbar
-    if p.law == "dtde":
-        Mp = Mb / T
-        return np.array([-Mp * p.K_P, -Mp * (1.0 + p.K_D), 1.0]), None
-    if p.law == "tdc":
-        return np.array([-Mb * p.K_P, -Mb * (p.K_D + 1.0 / T), 1.0, Mb / T]), None
-    g = (1.0 - p.alpha) / T
+def _dtde_rows(p: Loop) -> np.ndarray:
+    Mp = p.Mbar / p.T
+    return np.array([[-Mp * p.K_P, -Mp * (1.0 + p.K_D), 1.0]])
+
+
+def _tdc_rows(p: Loop) -> np.ndarray:
+    Mb, T = p.Mbar, p.T
+    return np.array([[-Mb * p.K_P, -Mb * (p.K_D + 1.0 / T), 1.0, Mb / T], [0.0, 1.0, 0.0, 0.0]])
+
+
+def _tde_rows(p: Loop) -> np.ndarray:
+    Mb = p.Mbar
+    g = (1.0 - p.alpha) / p.T
     a_row = np.array([0.0, g, 0.0, -g, p.alpha])
     K = np.array([-Mb * p.K_P, -Mb * p.K_D, 1.0, 0.0, 0.0]) - Mb * a_row
-    return K, a_row
+    return np.array([K, [0.0, 1.0, 0.0, 0.0, 0.0], a_row])
+
+
+# The closed forms whose algebra the docstrings and docs/stability.md derive
+# (and whose rounding the recorded analysis pins); any other law with a
+# SPEC.linear is read off its scalar_step (step_rows).
+_CLOSED_FORM_ROWS = {"dtde": _dtde_rows, "tdc": _tdc_rows, "tde": _tde_rows}
+
+
+def step_rows(loop: Loop) -> np.ndarray:
+    """The law's memory update read off its ``SPEC.linear.scalar_step``, as rows over s(k).
+
+    Regulation (x_d = v_d = a_d = 0): the law is linear in the state
+    s(k) = [x(k), v(k), c(k)], so stepping it once from each unit vector gives
+    the columns of the map s(k) ↦ c(k+1) = [τ(k), the law's other memory].
+
+    Returns
+    -------
+    (n − 2, n) ndarray
+        Row 0 is K with τ(k) = K·s(k); n = ``len(loop.state_names)``.
+    """
+    names = loop.state_names
+    n = len(names)
+    step = linear_spec(loop.law).scalar_step(loop.Mbar, loop.K_P, loop.K_D, loop.T, **loop.law_kw)
+    rows = np.empty((n - 2, n))
+    for j in range(n):
+        s = np.zeros(n)
+        s[j] = 1.0
+        _, c_next = step(tuple(s[2:]), s[0], s[1], 0.0, 0.0, 0.0)
+        rows[:, j] = c_next
+    return rows
+
+
+def control_rows(loop: Loop) -> np.ndarray:
+    """Rows of c(k+1) = R·s(k), c = [τ, the law's memory]; row 0 is τ(k) = K·s(k).
+
+    Closed forms for dtde, tdc and tde; :func:`step_rows` for any other law.
+    """
+    rows = _CLOSED_FORM_ROWS.get(loop.law, step_rows)
+    return rows(loop)
 
 
 def closed_loop_matrix(loop: Loop) -> np.ndarray:
@@ -73,16 +118,12 @@ def closed_loop_matrix(loop: Loop) -> np.ndarray:
         n = 3, 4, 5 for dtde, tdc, tde; state ordering :func:`state_names`.
     """
     Phi, Gam = zoh_plant(loop.m, loop.d, loop.T)
-    K, a_row = _control_rows(loop)
-    n = K.size
+    R = control_rows(loop)
+    n = R.shape[1]
     A = np.zeros((n, n))
     A[:2, :2] = Phi
-    A[:2, :] += np.outer(Gam, K)
-    A[2, :] = K
-    if n >= 4:
-        A[3, 1] = 1.0
-    if a_row is not None:
-        A[4, :] = a_row
+    A[:2, :] += np.outer(Gam, R[0])
+    A[2:, :] = R
     return A
 
 
