@@ -19,6 +19,10 @@ __all__ = [
 ]
 
 
+# The laws whose matrix (n-DOF) form is written below.
+_COUPLED_FORMS = ("dtde", "tdc", "tde")
+
+
 def coupled_closed_loop_matrix(gains: LawGains, M, D, B=None) -> np.ndarray:
     r"""Regulation closed loop of all DOFs at once, with the plant's full M and D.
 
@@ -53,6 +57,11 @@ def coupled_closed_loop_matrix(gains: LawGains, M, D, B=None) -> np.ndarray:
         are the union of the per-DOF loops' eigenvalues.
     """
     law, T = check_law(gains.law), gains.T
+    if law not in _COUPLED_FORMS:
+        raise ConfigError(
+            f"the coupled loop is written for laws {list(_COUPLED_FORMS)}, not {law!r}; "
+            "analyse that law per DOF with a Loop (uvms.stability.linear)"
+        )
     Phi, Gam = coupled_zoh_plant(M, D, T, B)
     n = Gam.shape[1]
     Mb = as_square("Mbar", gains.Mbar, n)
@@ -67,7 +76,7 @@ def coupled_closed_loop_matrix(gains: LawGains, M, D, B=None) -> np.ndarray:
         K = np.hstack([-Mp @ Kp, -Mp @ (eye + Kd), eye])
     elif law == "tdc":
         K = np.hstack([-Mb @ Kp, -Mb @ (Kd + eye / T), eye, Mb / T])
-    else:
+    else:  # tde
         f_c = np.broadcast_to(np.asarray(gains.f_c, dtype=float), (n,))
         if not np.all(f_c > 0.0):
             raise PhysicsError(f"f_c must be > 0 Hz (inf allowed), got {gains.f_c!r}")
