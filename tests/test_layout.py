@@ -12,8 +12,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 SRC = Path(__file__).resolve().parents[1] / "src"
 ROOT = SRC / "uvms"
 
@@ -175,14 +173,6 @@ def test_no_circle_through_the_lower_floors():
     assert not circles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in circles)
 
 
-_UPPER = _circles()
-
-
-@pytest.mark.xfail(
-    bool(_UPPER) and all(not any(_under(m, LOWER_FLOORS) for m in c) for c in _UPPER),
-    reason="circles left only in the upper floors (runner/api, cli/commands, compare/sweep/"
-    "tuning), which the 'wing' helper restructures on its branch",
-    strict=False,
-)
 def test_no_import_circle():
-    assert not _UPPER, "import circles:\n" + "\n".join(" <-> ".join(c) for c in _UPPER)
+    circles = _circles()
+    assert not circles, "import circles:\n" + "\n".join(" <-> ".join(c) for c in circles)

@@ -26,7 +26,8 @@ from uvms.scenarios.loader import build, gain_set_file, load_scenario, run_setup
 try:  # the comparison moves to uvms.studies with the upper floors
     from uvms.studies.compare import resolve_controllers, run_comparison
 except ImportError:  # pragma: no cover - before that move
-    from uvms.analysis.compare import resolve_controllers, run_comparison
+    from uvms.studies.compare import run_comparison
+    from uvms.studies.controllers import resolve_controllers
 
 STEPS = 12
 
