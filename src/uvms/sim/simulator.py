@@ -56,6 +56,67 @@ def _reference_advance(plant: UVMS, method: int, zeta, xi, tau, dist, h, substep
     return 0
 
 
+def time_grid(T: float, n_steps: int, rng, period_jitter=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(periods (N,), t_grid (N,))`` in s: every period T, or ``period_jitter(rng, N)``."""
+    if period_jitter is None:
+        return np.full(n_steps, T), np.arange(n_steps) * T
+    periods = np.asarray(period_jitter(rng, n_steps), float)
+    return periods, np.concatenate([[0], np.cumsum(periods)[:-1]])
+
+
+class ChunkSampler:
+    """Reference ζ_d, ζ̇_d, ζ̈_d and plant-side force −τ_d for control steps c0..c1.
+
+    Sampled per chunk of at most :attr:`chunk` steps (never the whole run);
+    ``self(c0, c1)`` returns ``(ref (c1-c0, 3, n), dist (c1-c0, 2·substeps+1, n))``,
+    the disturbance at every h/2 of each period (Eq. 1: the plant receives
+    τ − τ_d). The simulator and the HIL plant server (:mod:`uvms.hil`) both
+    sample through this, with the same chunk boundaries.
+    """
+
+    def __init__(self, reference, disturbance, t_grid, periods, T, substeps, n):
+        self.reference, self.disturbance = reference, disturbance
+        self.t_grid, self.periods, self.T, self.n = t_grid, periods, float(T), int(n)
+        self.sub_w = 2 * substeps + 1
+        self.chunk = int(max(1, min(4096, (1 << 22) // (self.sub_w * n))))
+        self.frac = np.arange(self.sub_w) * (0.5 * T / substeps)  # τ_d every h/2 in a period
+
+    def __call__(self, c0: int, c1: int):
+        n, t_grid, periods = self.n, self.t_grid, self.periods
+        r = np.ascontiguousarray(self.reference.sample(t_grid[c0:c1]))
+        if r.shape != (c1 - c0, 3, n):
+            raise ConfigError(f"reference.sample gave shape {r.shape}, expected {(c1 - c0, 3, n)}")
+        frac = self.frac[None, :] * (periods[c0:c1] / self.T)[:, None]
+        dt = (t_grid[c0:c1, None] + frac).ravel()
+        d = external_force(self.disturbance, dt).reshape(c1 - c0, self.sub_w, n)
+        return r, np.ascontiguousarray(d)
+
+
+def initial_state(zeta_ref0, zeta0, xi0, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The run's initial (ζ, ξ): ``zeta0``/``xi0`` if given, else ζ_d(0) and ξ = 0."""
+    zeta = np.array(zeta_ref0 if zeta0 is None else zeta0, dtype=float)
+    xi = np.zeros(n) if xi0 is None else np.array(xi0, dtype=float)
+    if zeta.shape != (n,) or xi.shape != (n,):
+        raise ConfigError(f"initial state must be ({n},), got {zeta.shape} and {xi.shape}")
+    return zeta, xi
+
+
+def advance_plant(plant, engine, method, zeta, xi, tau_app, dk, h, substeps, packed, limit) -> int:
+    """Advance (ζ, ξ) in place over one control period under ZOH τ (``substeps`` steps of h).
+
+    ``dk``: the period's −τ_d samples (:class:`ChunkSampler`); returns the
+    :func:`uvms.model.kernels.advance` status (0 ok, 1 non-finite, 2 runaway,
+    3 pitch singular). The simulator's Python loop and the HIL plant server
+    both step the plant through this.
+    """
+    if engine == "compiled":
+        return kernels.advance(method, zeta, xi, tau_app, dk, h, substeps, packed, limit)
+    status = _reference_advance(plant, method, zeta, xi, tau_app, dk, h, substeps)
+    if status == 0 and max(np.abs(zeta).max(), np.abs(xi).max()) > limit:
+        status = 2
+    return status
+
+
 def _first_bad(names, *arrays) -> str:
     for arr in arrays:
         bad = np.flatnonzero(~np.isfinite(arr))
@@ -183,31 +244,12 @@ def simulate(
         )
     rng = np.random.default_rng(seed)
 
-    if period_jitter is None:
-        periods = np.full(n_steps, T)
-        t_grid = np.arange(n_steps) * T
-    else:
-        periods = np.asarray(period_jitter(rng, n_steps), float)
-        t_grid = np.concatenate([[0], np.cumsum(periods)[:-1]])
-    # reference and disturbance are sampled per chunk of steps, never for the whole run
-    sub_w = 2 * substeps + 1
-    chunk = int(max(1, min(4096, (1 << 22) // (sub_w * n))))
-    frac = np.arange(sub_w) * (0.5 * T / substeps)  # τ_d sampled every h/2 in a period
-
-    def sample_chunk(c0: int, c1: int):
-        r = np.ascontiguousarray(reference.sample(t_grid[c0:c1]))
-        if r.shape != (c1 - c0, 3, n):
-            raise ConfigError(f"reference.sample gave shape {r.shape}, expected {(c1 - c0, 3, n)}")
-        dt = (t_grid[c0:c1, None] + frac[None, :] * (periods[c0:c1] / T)[:, None]).ravel()
-        # Eq. (1): the plant receives τ − τ_d
-        d = np.ascontiguousarray(external_force(disturbance, dt).reshape(c1 - c0, sub_w, n))
-        return r, d
+    periods, t_grid = time_grid(T, n_steps, rng, period_jitter)
+    sample_chunk = ChunkSampler(reference, disturbance, t_grid, periods, T, substeps, n)
+    chunk = sample_chunk.chunk
 
     ref_c, dist_c = sample_chunk(0, min(chunk, n_steps))
-    zeta = np.array(ref_c[0, 0] if zeta0 is None else zeta0, dtype=float)
-    xi = np.zeros(n) if xi0 is None else np.array(xi0, dtype=float)
-    if zeta.shape != (n,) or xi.shape != (n,):
-        raise ConfigError(f"initial state must be ({n},), got {zeta.shape} and {xi.shape}")
+    zeta, xi = initial_state(ref_c[0, 0], zeta0, xi0, n)
 
     n_log = -(-n_steps // log_every)
     log_zeta = np.empty((n_log, n))
@@ -230,7 +272,6 @@ def simulate(
     tau_fb = np.zeros(n)
     packed = plant.packed
     names = plant.dof_names
-    advance = kernels.advance
     ctrl_step = controller.step
     act_apply = actuation.apply
     measure = sensing.measure
@@ -313,12 +354,9 @@ def simulate(
                         arr[r] = val
                 h = periods[k] / substeps
                 dk = dist_c[j]
-                if engine == "compiled":
-                    status = advance(method, zeta, xi, tau_app, dk, h, substeps, packed, limit)
-                else:
-                    status = _reference_advance(plant, method, zeta, xi, tau_app, dk, h, substeps)
-                    if status == 0 and max(np.abs(zeta).max(), np.abs(xi).max()) > limit:
-                        status = 2
+                status = advance_plant(
+                    plant, engine, method, zeta, xi, tau_app, dk, h, substeps, packed, limit
+                )
                 if status != 0:
                     success = False
                     message = _failure(
