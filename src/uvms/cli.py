@@ -140,6 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Subcommands in uvms/commands/ (run, compare, export, stability) add a ``register(subparsers)``.
 _EXTRA_COMMANDS: list = []
+# modules of uvms/commands/ that register under another verb (``uvms hil ardusub``)
+_NESTED_COMMANDS = {"ardusub"}
 
 
 def _load_extra_commands() -> None:
@@ -149,6 +151,8 @@ def _load_extra_commands() -> None:
     from . import commands
 
     for mod in pkgutil.iter_modules(commands.__path__):
+        if mod.name in _NESTED_COMMANDS:
+            continue
         m = importlib.import_module(f"{commands.__name__}.{mod.name}")
         if hasattr(m, "register") and m.register not in _EXTRA_COMMANDS:
             _EXTRA_COMMANDS.append(m.register)
