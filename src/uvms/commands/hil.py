@@ -208,6 +208,7 @@ def cmd_controller(args) -> int:
         cpu=args.cpu,
         realtime=args.realtime,
         say=say,
+        progress=None if args.quiet else (lambda k, n: say(f"controller: step {k} of {n}")),
     )
     rd = _rundir(args, setup, text, data, overrides, "controller")
     with rd:

@@ -76,7 +76,9 @@ class PlantServer:
             bad = "the peer's hello says it is not a controller"
         if bad:
             self.refused += 1
-            self.say(f"plant: refused a controller from {self.tr.last_from}: {bad}")
+            self.say(
+                f"plant: refused a controller from {getattr(self.tr, 'last_from', None)}: {bad}"
+            )
             self.tr.answer_last()
             self.tr.send(P.encode_refuse(bad))
             return False

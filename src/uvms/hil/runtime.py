@@ -47,6 +47,7 @@ class ControllerRuntime:
     connect_timeout : s to wait for the plant's hello and first measurement (default 60).
     cpu, realtime : CPU affinity and SCHED_FIFO (see :func:`pin_and_prioritise`).
     spin : s before each release spent spinning instead of sleeping (default 200 µs).
+    progress : called as ``progress(k, N)`` after step 100 and every tenth of the run.
     say : where status lines go.
     """
 
@@ -61,11 +62,13 @@ class ControllerRuntime:
         realtime: bool = False,
         spin: float = 2e-4,
         say: Callable[[str], None] = print,
+        progress: Callable[[int, int], None] | None = None,
     ):
         self.plan = Plan(setup)
         self.setup, self.tr = setup, transport
         self.timeout, self.connect_timeout = float(timeout), float(connect_timeout)
         self.cpu, self.realtime, self.spin, self.say = cpu, realtime, float(spin), say
+        self.progress = progress
         self.counters = P.Counters()
         self.mode = P.MODE_NONE
 
@@ -171,6 +174,7 @@ class ControllerRuntime:
                 f"measurement within {self.connect_timeout:g} s"
             )
         t0 = self.last_arrival
+        tenth = max(1, N // 10)
         held = self.latest
         stale = 0
         wall0 = now()
@@ -235,6 +239,8 @@ class ControllerRuntime:
                 for arr, val in zip(log.channels.values(), ch, strict=False):
                     arr[k] = val
                 log.done = k + 1
+                if self.progress is not None and (k + 1 == 100 or (k + 1) % tenth == 0):
+                    self.progress(k + 1, N)
             else:
                 # the state after the last step, and the plant's goodbye
                 t_end = now() + max(self.timeout, 1.0)
