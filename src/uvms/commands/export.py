@@ -5,14 +5,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-HELP = "write a run's trajectory as CSV, Parquet or MATLAB .mat"
+HELP = "write a run's trajectory as CSV, Parquet, MATLAB .mat or a ROS 2 bag (MCAP)"
 
 DESCRIPTION = (
     "Write the trajectory of a run directory (from its trajectory.parquet, or trajectory.npz "
     "for older runs) as CSV (pandas, polars, spreadsheets: one header row of column names "
     "with units, e.g. t_s, x_m, psi_rad, tau_x_N, thrust_T3_N, volts_q2_V), Parquet (with "
     "the units, DOF order and frame conventions as metadata) or MATLAB .mat (one column "
-    "vector per column and a `meta` struct; load with load('trajectory.mat')). The file "
+    "vector per column and a `meta` struct; load with load('trajectory.mat')) or a ROS 2 bag "
+    "with MCAP storage (--to mcap: a directory RUN_DIR/rosbag2 with nav_msgs/Odometry, "
+    "sensor_msgs/JointState, geometry_msgs/WrenchStamped and PointStamped topics; see "
+    "docs/hil.md). The file "
     "goes into the run directory unless --out names another path, and is listed under "
     "'exports' in the run's manifest.json."
 )
@@ -20,9 +23,10 @@ DESCRIPTION = (
 EPILOG = """examples:
   uvms export runs/paper-sim-20260101-120000 --to csv
   uvms export runs/pool --to mat --out pool.mat
+  uvms export runs/paper-sim-20260101-120000 --to mcap   # ros2 bag play .../rosbag2
 """
 
-FORMATS = {"csv": ".csv", "parquet": ".parquet", "mat": ".mat"}
+FORMATS = {"csv": ".csv", "parquet": ".parquet", "mat": ".mat", "mcap": "/"}
 
 
 def register(subparsers) -> None:
@@ -39,6 +43,10 @@ def register(subparsers) -> None:
 
 
 def cmd_export(args) -> int:
+    if args.to == "mcap":  # a ROS 2 bag directory (uvms.bag)
+        from ..bag import cmd_export_mcap
+
+        return cmd_export_mcap(args)
     from ..errors import ConfigError
     from ..rundir import RunDir, RunDirError
     from ..trajectory import read_run, write_csv, write_mat, write_parquet_columns
