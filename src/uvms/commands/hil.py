@@ -100,6 +100,11 @@ def register(subparsers) -> None:
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--lockstep", action="store_true", help="one period per command (default)")
     mode.add_argument("--realtime", action="store_true", help="advance with the wall clock")
+    p.add_argument("--cpu", type=int, metavar="N", help="pin the plant server to CPU N")
+    p.add_argument(
+        "--fifo", action="store_true",
+        help="SCHED_FIFO priority when permitted (a message, and normal priority, when not)",
+    )  # fmt: skip
     p.set_defaults(func=cmd_plant)
     try:
         from . import ardusub
@@ -117,7 +122,9 @@ def _no_sub(sp) -> int:
 
 def _say(quiet: bool):
     def say(text: str) -> None:
-        if not quiet or text.startswith(("plant: the controller went silent", "--realtime")):
+        if not quiet or text.startswith(
+            ("plant: the controller went silent", "--realtime", "--fifo")
+        ):
             print(text, flush=True)
 
     return say
@@ -237,6 +244,9 @@ def cmd_plant(args) -> int:
     _warm_up(setup, say)
     mode = "realtime" if args.realtime else "lockstep"
     server = PlantServer(setup, tr, mode=mode, timeout=args.timeout, say=say)
+    from ..hil.common import pin_and_prioritise
+
+    pin_and_prioritise(args.cpu, args.fifo, say, "--fifo")
     rd = _rundir(args, setup, text, data, overrides, "plant")
 
     def saved(run):

@@ -102,7 +102,7 @@ def now() -> float:
     return time.perf_counter()
 
 
-def pin_and_prioritise(cpu: int | None, realtime: bool, say) -> dict:
+def pin_and_prioritise(cpu: int | None, realtime: bool, say, flag: str = "--realtime") -> dict:
     """Apply ``--cpu N`` (affinity) and ``--realtime`` (SCHED_FIFO); say what was refused."""
     out = {"cpu": None, "sched_fifo": False}
     if cpu is not None:
@@ -118,7 +118,7 @@ def pin_and_prioritise(cpu: int | None, realtime: bool, say) -> dict:
             out["sched_fifo"] = True
         except (PermissionError, OSError) as exc:
             say(
-                f"--realtime: SCHED_FIFO not permitted ({exc.strerror or exc}; needs root, "
+                f"{flag}: SCHED_FIFO not permitted ({exc.strerror or exc}; needs root, "
                 "CAP_SYS_NICE or an rtprio limit): carrying on at normal priority"
             )
     return out

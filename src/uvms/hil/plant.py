@@ -23,6 +23,7 @@ from a controller after commands have arrived starts the run again.
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Callable
 
 import numpy as np
@@ -164,7 +165,8 @@ class PlantServer:
         log = StepLog(N, n, plan.channels)
         u_app, u_cmd, u_act = np.zeros(n), np.zeros(n), np.zeros(plan.n_act)
         lockstep = self.mode == P.MODE_LOCKSTEP
-        late = commands = 0
+        late = commands = late_arrivals = 0
+        last_seq = -1
         status, message, silent, zeroed_at = "complete", "completed", False, None
         k = 0
         got_any = False
@@ -180,6 +182,8 @@ class PlantServer:
         self.tr.send(pkt)
         p0 = t_sent = last_cmd = now()
         wall0 = p0
+        gc_was = gc.isenabled()
+        gc.disable()
         try:
             while k < N:
                 deadline = p0 + (k + 0.75) * T
@@ -193,13 +197,13 @@ class PlantServer:
                             t_sent = t
                             wait = self.resend
                     else:
-                        wait = deadline - t
-                        if wait <= 0:
-                            break
+                        wait = max(0.0, deadline - t)
                     if t - last_cmd > self.timeout:
                         break
                     data = self.tr.recv(min(wait, self.timeout))
                     if data is None:
+                        if not lockstep and wait <= 0:
+                            break  # past the deadline and nothing more queued: late
                         continue
                     msg, why = P.try_decode(data)
                     if msg is None:
@@ -210,13 +214,14 @@ class PlantServer:
                         elif msg.seq == k:
                             got = msg
                             break
-                        elif msg.seq < k:
-                            if lockstep:
-                                self.counters.drop("duplicate")
-                            else:  # late: it is the newest command, applied from now on
-                                u_app, u_cmd, u_act = msg.tau, msg.tau_cmd, msg.actuators
-                                last_cmd = now()
-                                self.counters.drop("out_of_order")
+                        elif msg.seq <= last_seq:
+                            self.counters.drop(
+                                "duplicate" if msg.seq == last_seq else "out_of_order"
+                            )
+                        elif msg.seq < k:  # real time: late, but the newest: applied from now on
+                            u_app, u_cmd, u_act = msg.tau, msg.tau_cmd, msg.actuators
+                            last_cmd, last_seq = now(), msg.seq
+                            late_arrivals += 1
                         else:
                             self.counters.drop("unexpected", "command from the future")
                     elif isinstance(msg, P.Hello):
@@ -251,7 +256,7 @@ class PlantServer:
                     break
                 if got is not None:
                     u_app, u_cmd, u_act = got.tau, got.tau_cmd, got.actuators
-                    last_cmd = t
+                    last_cmd, last_seq = t, got.seq
                     got_any = True
                     commands += 1
                 else:
@@ -311,6 +316,9 @@ class PlantServer:
             status = "interrupted"
             message = f"interrupted at t = {log.done * T:.6g} s (step {log.done} of {N})"
             self.tr.send(P.encode_bye(P.BYE_INTERRUPTED, "the plant was interrupted"))
+        finally:
+            if gc_was:
+                gc.enable()
         wall = now() - wall0
         res = log.result(
             T=T,
@@ -337,6 +345,7 @@ class PlantServer:
             "steps": int(log.done),
             "commands": int(commands),
             "late_commands": int(late),
+            "late_arrivals_applied": int(late_arrivals),
             "controller_silent": silent,
             "actuators_zeroed_at_s": zeroed_at,
             "refused_hellos": self.refused,

@@ -231,13 +231,14 @@ def decode(data: bytes):
                 f"measurement length: {body} payload bytes for n = {n}, "
                 f"m = {m}, flags = {flags:#x}; expected {want} with m = 0"
             )
-        zeta, xi = _floats(data, off, n), _floats(data, off + 8 * n, n)
+        block = _floats(data, off, 2 * n)
+        zeta, xi = block[:n], block[n:]
         valid = np.frombuffer(data, np.uint8, 2 * n, off + 16 * n).copy()
         tr = None
         if truth:
-            o = off + 18 * n
-            tr = (_floats(data, o, n), _floats(data, o + 8 * n, n))
-            if not (np.all(np.isfinite(tr[0])) and np.all(np.isfinite(tr[1]))):
+            tb = _floats(data, off + 18 * n, 2 * n)
+            tr = (tb[:n], tb[n:])
+            if not np.isfinite(tb).all():
                 raise ProtocolError("measurement: non-finite true state")
         return Measurement(seq, t, zeta, xi, valid, tr, bool(flags & MEAS_FINAL))
     if mtype == COMMAND:
@@ -246,9 +247,9 @@ def decode(data: bytes):
             raise ProtocolError(
                 f"command length: {body} payload bytes for n = {n}, m = {m}; expected {want}"
             )
-        tau, tau_cmd = _floats(data, off, n), _floats(data, off + 8 * n, n)
-        act = _floats(data, off + 16 * n, m)
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(act))):
+        block = _floats(data, off, 2 * n + m)  # one copy; the three are views of it
+        tau, tau_cmd, act = block[:n], block[n : 2 * n], block[2 * n :]
+        if not (np.isfinite(tau).all() and np.isfinite(act).all()):
             raise ProtocolError("command: non-finite generalized force or actuator value")
         return Command(seq, t, tau, tau_cmd, act)
     if mtype == HELLO:
