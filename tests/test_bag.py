@@ -10,7 +10,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from uvms.bag import quaternion_zyx, run_signals
 from uvms.cli import main
-from uvms.runner import run_scenario
+from uvms.runs.run import run_scenario
 
 CASES = {
     "paper-sim": ["simulation.duration=0.3", "analysis.steady_from=0.1",

@@ -23,7 +23,7 @@ import pytest
 from _helpers import LOOP_FIELDS, assert_close_to_scale
 
 from uvms.hil import ControllerRuntime, PlantServer, Transport
-from uvms.runner import run_scenario
+from uvms.runs.run import run_scenario
 from uvms.scenarios.loader import build, load_scenario_text, run_setup
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")

@@ -57,7 +57,7 @@ def quaternion_zyx(phi: float, theta: float, psi: float) -> tuple[float, float, 
 
 def run_signals(run_dir: Path) -> dict:
     """The arrays a bag is made of, from a run directory's trajectory (Parquet or npz)."""
-    from .trajectory import _force_unit, _unit, read_run, xi_names
+    from .runs.trajectory import _force_unit, _unit, read_run, xi_names
 
     cols, meta = read_run(Path(run_dir))
     by = {name: values for name, values, *_ in cols}
@@ -236,7 +236,7 @@ def cmd_export_mcap(args) -> int:
     import sys
 
     from .errors import ConfigError
-    from .rundir import RunDir, RunDirError
+    from .runs.rundir import RunDir, RunDirError
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():

@@ -106,12 +106,12 @@ class HilRun:
 
 
 def write_run_dir(setup, rd, run: HilRun, warn_msgs=(), figures: bool = False) -> dict:
-    """Write a HIL run into the open :class:`~uvms.rundir.RunDir` ``rd``, as ``uvms run``
+    """Write a HIL run into the open :class:`~uvms.runs.rundir.RunDir` ``rd``, as ``uvms run``
     would, and set its status. Returns the metrics written."""
-    from .. import runner
     from ..io import atomic_savez, atomic_write_json, atomic_write_with
-    from ..rundir import deferred_sigint
-    from ..trajectory import (
+    from ..runs import run as runner
+    from ..runs.rundir import deferred_sigint
+    from ..runs.trajectory import (
         column_specs,
         meta_json,
         trajectory_arrays,

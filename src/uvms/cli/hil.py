@@ -106,10 +106,13 @@ def register(subparsers) -> None:
         help="SCHED_FIFO priority when permitted (a message, and normal priority, when not)",
     )  # fmt: skip
     p.set_defaults(func=cmd_plant)
-    try:
+    try:  # `uvms hil ardusub` (uvms.cli.ardusub: register(hil_subparsers), main(args))
         from . import ardusub
     except ImportError:
-        ardusub = None
+        try:
+            from ..commands import ardusub  # its pre-restructuring home
+        except ImportError:
+            ardusub = None
     if ardusub is not None and hasattr(ardusub, "register"):
         ardusub.register(sub)
     sp.set_defaults(func=lambda args: _no_sub(sp))
@@ -135,7 +138,7 @@ def _prepare(args, role: str):
     import warnings
 
     from ..errors import ConfigError
-    from ..runner import check_memory
+    from ..runs.run import check_memory
     from ..scenarios.loader import build, load_scenario_text
 
     if not (args.timeout > 0):
@@ -149,7 +152,7 @@ def _prepare(args, role: str):
         setup = build(scenario, strict=args.strict)
     check_memory(setup)
     if overrides:
-        from ..runner import _dump_overrides
+        from ..runs.run import _dump_overrides
 
         text = _dump_overrides(text, overrides)
     return setup, text, data, overrides, [str(w.message) for w in caught]
@@ -174,8 +177,8 @@ def _rundir(args, setup, text, data, overrides, kind: str):
     from pathlib import Path
 
     from ..io import atomic_write_text
-    from ..rundir import RunDir
-    from ..runner import _manifest_meta, default_out_dir
+    from ..runs.run import _manifest_meta, default_out_dir
+    from ..runs.rundir import RunDir
 
     name = setup.scenario.name
     out = Path(args.out) if args.out else default_out_dir(f"{name}-hil-{kind}")
@@ -194,10 +197,10 @@ def _exit(status: str) -> int:
 
 
 def cmd_controller(args) -> int:
-    from ..cli import _fmt_table
     from ..hil.record import write_run_dir
     from ..hil.runtime import ControllerRuntime, summary_lines
     from ..hil.transport import UdpTransport
+    from .console import tracking_table
 
     say = _say(args.quiet)
     if not (args.connect_timeout > 0):
@@ -225,7 +228,7 @@ def cmd_controller(args) -> int:
     for w in warn:
         print(f"warning: {w}", file=sys.stderr)
     if run.result.steps and run.result.zeta.size and run.result.steps > 0:
-        print(_fmt_table(metrics))
+        print(tracking_table(metrics))
     for line in summary_lines(run.summary):
         print(line)
     print(f"status: {run.status} ({run.message})")
