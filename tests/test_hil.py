@@ -269,3 +269,69 @@ def test_other_model_is_refused_naming_both_sides(tmp_path):
     plant.finish()
     assert r.returncode == 2, r.stderr
     assert "refused" in r.stderr and "controller 10" in r.stderr and "plant 9" in r.stderr
+
+
+class Mangler(QueueTransport):
+    """Sends every datagram twice, with garbage and a truncated copy in between."""
+
+    def send(self, data):
+        super().send(data)
+        super().send(b"\x00garbage")
+        super().send(data[:-3])
+        super().send(data)
+
+
+def test_duplicated_and_malformed_datagrams_are_dropped_and_counted():
+    sets = ["simulation.duration=0.3", "analysis.steady_from=0.1", "trajectory.truncate=true"]
+    a, b = queue.Queue(), queue.Queue()
+    server = PlantServer(_setup("paper-sim", sets), Mangler(a, b), mode="lockstep", timeout=30,
+                         say=lambda s: None)  # fmt: skip
+    out = {}
+    th = threading.Thread(target=lambda: out.setdefault("plant", server.serve()), daemon=True)
+    th.start()
+    ctrl = ControllerRuntime(_setup("paper-sim", sets), Mangler(b, a), timeout=30,
+                             say=lambda s: None).run()  # fmt: skip
+    th.join(GUARD)
+    sim = run_setup(_setup("paper-sim", sets))
+    _same_as_simulation(ctrl.result, sim, "controller side")
+    _same_as_simulation(out["plant"].result, sim, "plant side")
+    d = ctrl.summary["dropped"]
+    assert d["duplicate"] >= sim.steps and d["malformed"] >= 2 * sim.steps
+    assert out["plant"].summary["dropped"]["malformed"] >= 2 * sim.steps
+
+
+class Dropper(QueueTransport):
+    """Loses the measurements of the given steps."""
+
+    def __init__(self, inbox, outbox, lose):
+        super().__init__(inbox, outbox)
+        self.lose = lose
+
+    def send(self, data):
+        from uvms.hil import protocol as P
+
+        msg, _ = P.try_decode(data)
+        if isinstance(msg, P.Measurement) and msg.seq in self.lose:
+            return
+        super().send(data)
+
+
+def test_realtime_lost_measurement_is_stale_and_the_last_one_held():
+    # T = 10 ms (bluerov2-alpha5): measurement k+1 cannot come before release k
+    sets = ROV_SHORT
+    lose = {20, 35}
+    a, b = queue.Queue(), queue.Queue()
+    server = PlantServer(_setup("bluerov2-alpha5", sets), Dropper(a, b, lose), mode="realtime",
+                         timeout=5, say=lambda s: None)  # fmt: skip
+    out = {}
+    th = threading.Thread(target=lambda: out.setdefault("plant", server.serve()), daemon=True)
+    th.start()
+    ctrl = ControllerRuntime(_setup("bluerov2-alpha5", sets), QueueTransport(b, a), timeout=5,
+                             say=lambda s: None).run()  # fmt: skip
+    th.join(GUARD)
+    tm = ctrl.timing
+    for k in lose:
+        assert tm["stale"][k] and tm["measurement_seq"][k] < k
+        assert np.array_equal(ctrl.result.zeta_meas[k], ctrl.result.zeta_meas[k - 1])
+    assert ctrl.summary["stale_measurements"] >= len(lose)
+    assert ctrl.status == "complete" and out["plant"].status == "complete"
