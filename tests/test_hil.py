@@ -335,3 +335,19 @@ def test_realtime_lost_measurement_is_stale_and_the_last_one_held():
         assert np.array_equal(ctrl.result.zeta_meas[k], ctrl.result.zeta_meas[k - 1])
     assert ctrl.summary["stale_measurements"] >= len(lose)
     assert ctrl.status == "complete" and out["plant"].status == "complete"
+
+
+def test_sched_fifo_refused_says_so_and_carries_on(monkeypatch):
+    from uvms.errors import ConfigError
+    from uvms.hil import common
+
+    def refuse(*a):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(common.os, "sched_setscheduler", refuse)
+    said = []
+    out = common.pin_and_prioritise(None, True, said.append)
+    assert out == {"cpu": None, "sched_fifo": False}
+    assert "SCHED_FIFO not permitted" in said[0] and "normal priority" in said[0]
+    with pytest.raises(ConfigError, match="--cpu 99"):
+        common.pin_and_prioritise(99, False, said.append)
