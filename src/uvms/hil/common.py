@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from ..framework.stages import DirectActuation, PerfectSensing
 from ..errors import ConfigError, UVMSError
+from ..framework.stages import DirectActuation, PerfectSensing
 from ..sim.disturbances import NoDisturbance
 from ..sim.simulator import INTEGRATORS, ChunkSampler, initial_state, time_grid
 from . import protocol as P
