@@ -11,7 +11,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ from .errors import ConfigError
 from .runs.run import check_memory, run_loaded, run_scenario
 from .scenarios.loader import apply_overrides, build, run_setup, set_key, validate
 from .scenarios.loader import load_scenario as _load
+from .scenarios.toml import to_toml
 
 
 def load_scenario(name_or_path: str, overrides: list[str] | None = None):
@@ -72,49 +72,3 @@ def run(scenario, out_dir: str | Path | None = None, *, overwrite: bool = False,
     text = "# written by uvms.run() from a Scenario object\n" + to_toml(dump)
     checked = validate(data, scenario.name)
     return run_loaded(text, data, checked, out_dir, overrides, overwrite=overwrite, **kwargs)
-
-
-def to_toml(data: dict) -> str:
-    """A scenario dict (``Scenario.model_dump``) as TOML text that loads back to it.
-
-    ``None`` values are left out (they mean "the default").
-    """
-
-    def scalar(v) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, int):
-            return str(v)
-        if isinstance(v, float):
-            if math.isnan(v):
-                return "nan"
-            if math.isinf(v):
-                return "inf" if v > 0 else "-inf"
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v, ensure_ascii=False)
-        if isinstance(v, list | tuple):
-            return "[" + ", ".join(scalar(x) for x in v) + "]"
-        raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-    def is_table_list(v) -> bool:
-        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
-
-    lines: list[str] = []
-
-    def table(d: dict, prefix: str) -> None:
-        for k, v in d.items():
-            if v is not None and not isinstance(v, dict) and not is_table_list(v):
-                lines.append(f"{k} = {scalar(v)}")
-        for k, v in d.items():
-            name = f"{prefix}.{k}" if prefix else k
-            if isinstance(v, dict):
-                lines.extend(["", f"[{name}]"])
-                table(v, name)
-            elif is_table_list(v):
-                for item in v:
-                    lines.extend(["", f"[[{name}]]"])
-                    table(item, name)
-
-    table(data, "")
-    return "\n".join(lines) + "\n"
