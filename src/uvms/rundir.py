@@ -26,7 +26,6 @@ import errno
 import hashlib
 import os
 import platform
-import shutil
 import signal
 import threading
 from pathlib import Path
@@ -40,6 +39,114 @@ STATUSES = ("running", "complete", "failed", "interrupted")
 
 class RunDirError(ConfigError):
     """The output directory cannot be used (not empty, a file, locked, not writable)."""
+
+
+#: what a manifest's ``kind`` may be: the verbs that write run directories
+KINDS = ("run", "compare", "stability")
+#: files uvms writes into a run directory besides those a manifest lists (a run that was
+#: killed before its final manifest, exports and pictures added later)
+OWN_FILES = frozenset({
+    MANIFEST, LOCK, "scenario.toml", "trajectory.npz", "trajectory.parquet", "metrics.json",
+    "tracking.png", "errors.png", "effort.png", "ee_error.png", "ee_error_3d.png",
+    "posture.png", "animation.mp4", "animation.gif", "report.html", "trajectory.csv",
+    "trajectory.mat",
+})  # fmt: skip
+
+
+def _own_temp(name: str) -> bool:
+    """A temporary file of :mod:`uvms.io`'s atomic writes (``.NAME.xxxx.tmp``)."""
+    return name.startswith(".") and any(name.startswith(f".{o}.") for o in OWN_FILES)
+
+
+def manifest_problem(data) -> str | None:
+    """Why ``data`` (a parsed ``manifest.json``) is not a uvms manifest; None if it is.
+
+    A uvms manifest is a JSON object with ``status`` one of :data:`STATUSES`, ``kind``
+    one of :data:`KINDS` and ``files`` a list of ``{name, bytes, sha256}`` entries
+    with relative names inside the directory.
+    """
+    if not isinstance(data, dict):
+        return "it is not a JSON object"
+    if data.get("status") not in STATUSES:
+        return f"its status {data.get('status')!r} is not one of {list(STATUSES)}"
+    if data.get("kind") not in KINDS:
+        return f"its kind {data.get('kind')!r} is not one of {list(KINDS)}"
+    files = data.get("files")
+    if not isinstance(files, list):
+        return "it has no list of files"
+    for e in files + list(data.get("exports") or []):
+        ok = isinstance(e, dict) and isinstance(e.get("name"), str) and e["name"]
+        ok = ok and isinstance(e.get("sha256"), str) and isinstance(e.get("bytes"), int)
+        if not ok:
+            return f"its file entry {e!r} is not {{name, bytes, sha256}}"
+        parts = Path(e["name"]).parts
+        if Path(e["name"]).is_absolute() or ".." in parts:
+            return f"its file entry {e['name']!r} points outside the directory"
+    return None
+
+
+def read_manifest(path: Path) -> dict | None:
+    """The manifest of the directory ``path`` if it is a valid uvms manifest, else None."""
+    import json
+
+    try:
+        data = json.loads((Path(path) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if manifest_problem(data) is None else None
+
+
+def clearable(out: Path, flag: str = "--out") -> list[str]:
+    """The files ``--overwrite`` may remove from ``out``; refuse anything else.
+
+    ``out`` must hold a valid uvms manifest (:func:`manifest_problem`) whose every listed
+    file is present; then the files it lists, its exports and uvms's own file names
+    (:data:`OWN_FILES`) may go. Any other entry (a user's file, a subfolder such as
+    ``.git``, a symbolic link) is foreign: :class:`RunDirError` names the first one, and
+    nothing is removed. Symbolic links are never followed.
+    """
+    import json
+
+    where = f"{flag} {str(out)!r}"
+    fix = "--overwrite only clears uvms run directories: choose a new or empty directory, "
+    fix += "or delete this one yourself"
+    mpath = Path(out) / MANIFEST
+    if not mpath.is_file() or mpath.is_symlink():
+        raise RunDirError(f"{where} is not empty and is not a uvms run directory (no {MANIFEST}); "
+                          + fix)  # fmt: skip
+    try:
+        data = json.loads(mpath.read_text(encoding="utf-8"))
+        why = manifest_problem(data)
+    except (OSError, ValueError) as exc:
+        why = f"it cannot be read as JSON ({exc})"
+    if why is not None:
+        raise RunDirError(f"{where} is not a uvms run directory: its {MANIFEST} is not a uvms "
+                          f"manifest ({why}); " + fix)  # fmt: skip
+    listed = [e["name"] for e in data["files"]] + [e["name"] for e in data.get("exports") or []]
+    for name in [e["name"] for e in data["files"]]:
+        p = Path(out) / name
+        if p.is_symlink() or not p.is_file():
+            raise RunDirError(f"{where} is not a uvms run directory as its {MANIFEST} says: the "
+                              f"listed file {name!r} is missing; " + fix)  # fmt: skip
+    allowed = set(listed) | OWN_FILES
+    remove = []
+    for root, dirs, files in os.walk(out, followlinks=False):
+        rel_root = Path(root).relative_to(out)
+        for d in sorted(dirs):
+            if os.path.islink(os.path.join(root, d)):
+                files.append(d)  # a link is removed as a link, never followed
+        dirs[:] = [d for d in dirs if not os.path.islink(os.path.join(root, d))]
+        for f in sorted(files):
+            rel = (rel_root / f).as_posix()
+            if rel in allowed or (rel_root == Path(".") and _own_temp(f)):
+                remove.append(rel)
+            else:
+                raise RunDirError(
+                    f"{where}: {rel!r} is not a file of this uvms run (its {MANIFEST} does not "
+                    "list it), so --overwrite would lose it; move it away or choose another "
+                    "directory"
+                )
+    return [r for r in remove if r != LOCK]
 
 
 def default_dir(prefix: str) -> Path:
@@ -109,6 +216,11 @@ class RunDir:
         """Create and lock the directory, refuse it if not empty, write ``running``."""
         out, flag = self.path, self.flag
         _check_path(out, flag)
+        if self.overwrite and out.is_symlink():
+            raise RunDirError(
+                f"{flag} {str(out)!r} is a symbolic link (to {os.readlink(out)!r}); --overwrite "
+                "never clears through a link: give the real directory, or a new one"
+            )
         try:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -126,13 +238,7 @@ class RunDir:
                         f"{flag} {str(out)!r} is not empty ({len(others)} entries: {shown}); "
                         "pass --overwrite to replace its contents, or choose a new directory"
                     )
-                if MANIFEST not in others:
-                    raise RunDirError(
-                        f"{flag} {str(out)!r} is not empty and is not a uvms run directory "
-                        f"(no {MANIFEST}); --overwrite only clears run directories: choose "
-                        "a new or empty directory, or delete this one yourself"
-                    )
-                self._clear(others)
+                self._clear(clearable(out, flag))
             self.write_manifest("running")
         except BaseException:
             self._unlock()
@@ -174,17 +280,22 @@ class RunDir:
             self._lock_fh = None
 
     def _clear(self, names: list[str]) -> None:
+        """Remove ``names`` (files, relative paths), then the folders they leave empty."""
+        dirs = set()
         for name in names:
             p = self.path / name
             try:
-                if p.is_dir() and not p.is_symlink():
-                    shutil.rmtree(p)
-                else:
-                    p.unlink()
+                p.unlink()
+            except FileNotFoundError:
+                pass
             except OSError as exc:
                 raise RunDirError(
                     f"--overwrite: cannot remove {str(p)!r} ({_reason(exc)})"
                 ) from None
+            dirs.update(q for q in p.relative_to(self.path).parents if q != Path("."))
+        for d in sorted(dirs, key=lambda q: len(q.parts), reverse=True):
+            with contextlib.suppress(OSError):
+                (self.path / d).rmdir()  # only if empty
 
     def lock_existing(self) -> None:
         """Lock an existing run directory (to add an export); refused while a run writes it."""
@@ -308,3 +419,60 @@ def deferred_sigint():
             signal.signal(sig, signal.SIG_DFL if old is None else old)
     if caught:
         raise KeyboardInterrupt
+
+
+# --- reading a run directory back -------------------------------------------
+
+
+def verify(run_dir, *, check: bool = True, warn=None) -> dict:
+    """Check every file a run directory's manifest lists against its size and sha256.
+
+    Returns the manifest (empty if the directory has none: nothing to check). A file
+    whose size or sha256 differs from what the run wrote raises :class:`RunDirError`
+    naming it; a listed file that is missing is left to the reader that needs it.
+    ``check=False`` (``--no-verify``) skips the check and calls ``warn(text)``.
+    """
+    d = Path(run_dir)
+    data = read_manifest(d)
+    if data is None:
+        return {}
+    if not check:
+        if warn is not None:
+            warn(f"--no-verify: the files of {str(d)!r} are not checked against {MANIFEST}")
+        return data
+    for e in data["files"]:
+        p = d / e["name"]
+        if not p.is_file():
+            continue
+        if p.stat().st_size != e["bytes"] or sha256(p) != e["sha256"]:
+            raise RunDirError(
+                f"{str(p)!r} differs from what the run wrote (size or sha256 does not match "
+                f"{MANIFEST}): it was changed or corrupted afterwards; run the scenario again, "
+                "or pass --no-verify to read it anyway"
+            )
+    return data
+
+
+def check_target(run_dir, target, *, overwrite: bool, flag: str = "--out") -> None:
+    """Refuse to write ``target`` over a run's own file, or over any file unless ``overwrite``.
+
+    A run's own files are its manifest, its lock and every file the manifest lists;
+    no flag writes over them. Any other existing file needs ``overwrite``.
+    """
+    d, t = Path(run_dir).resolve(), Path(target)
+    if t.is_symlink():
+        raise RunDirError(f"{flag} {str(target)!r} is a symbolic link; give a plain file path")
+    data = read_manifest(d) or {}
+    own = {MANIFEST, LOCK} | {e["name"] for e in data.get("files", [])}
+    rt = t.resolve()
+    for name in sorted(own):
+        if rt == (d / name).resolve():
+            raise RunDirError(
+                f"{flag} {str(target)!r} is the run's own {name} (listed in its {MANIFEST}); "
+                "uvms never writes over a run's results: choose another file name"
+            )
+    if t.exists() and not overwrite:
+        raise RunDirError(
+            f"{flag} {str(target)!r} exists already; pass --overwrite to replace it, or choose "
+            "another file name"
+        )

@@ -40,6 +40,16 @@ def register(subparsers) -> None:
     sp.add_argument("--size", default="720x540", metavar="WxH", help="pixels (default 720x540)")
     sp.add_argument("--no-posture", action="store_true", help="skip posture.png")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing animation / posture.png (never the run's own files)",
+    )
+    sp.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="read files whose sha256 differs from manifest.json (with a warning)",
+    )
     sp.set_defaults(func=cmd_animate)
 
 
@@ -67,16 +77,32 @@ def animate_run(
     size=(720, 540),
     posture=True,
     progress=None,
+    overwrite=True,
+    verify=True,
 ):
     """Animate ``run_dir`` (and write its posture.png); returns the AnimationInfo.
 
-    The one call ``uvms run --animate`` makes after a run.
+    The one call ``uvms run --animate`` makes after a run. ``overwrite=False`` refuses
+    an existing output file; the run's own files are always refused, and its files are
+    checked against the manifest's sha256 unless ``verify=False``.
     """
+    import sys
+
+    from ..rundir import check_target
+    from ..rundir import verify as verify_run
     from ..viz.animate import animate, posture_figure
     from ..viz.rundata import load_run
 
-    run = load_run(run_dir)
+    def warn(text):
+        print(f"warning: {text}", file=sys.stderr)
+
+    verify_run(run_dir, check=verify, warn=warn)
     out = Path(out) if out else Path(run_dir) / "animation.mp4"
+    check_target(run_dir, out, overwrite=overwrite)
+    if posture:
+        check_target(run_dir, Path(run_dir) / "posture.png", overwrite=overwrite,
+                     flag="posture.png:")  # fmt: skip
+    run = load_run(run_dir)
     info = animate(run, out, fps=fps, speed=speed, view=view, size=size, progress=progress)
     written = [out]
     if posture:
@@ -118,6 +144,8 @@ def cmd_animate(args) -> int:
             size=parse_size(args.size),
             posture=not args.no_posture,
             progress=progress,
+            overwrite=args.overwrite,
+            verify=not args.no_verify,
         )
     import sys
 

@@ -35,12 +35,26 @@ def register(subparsers) -> None:
     sp.add_argument("run_dir", metavar="RUN_DIR", help="a directory written by `uvms run`")
     sp.add_argument("--to", required=True, choices=sorted(FORMATS), help="the file format")
     sp.add_argument("--out", metavar="FILE", help="output file (default RUN_DIR/trajectory.EXT)")
+    sp.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing output file (never one of the run's own files)",
+    )
+    sp.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="read files whose sha256 differs from manifest.json (with a warning)",
+    )
     sp.set_defaults(func=cmd_export)
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
 
 
 def cmd_export(args) -> int:
     from ..errors import ConfigError
-    from ..rundir import RunDir, RunDirError
+    from ..rundir import RunDir, RunDirError, check_target, verify
     from ..trajectory import read_run, write_csv, write_mat, write_parquet_columns
 
     run_dir = Path(args.run_dir)
@@ -59,6 +73,10 @@ def cmd_export(args) -> int:
     if inside:
         rd.lock_existing()
     try:
+        verify(run_dir, check=not args.no_verify, warn=_warn)
+        same = target.resolve() == (run_dir / "trajectory.parquet").resolve()
+        if not (same and target.exists()):
+            check_target(run_dir, target, overwrite=args.overwrite)
         cols, meta = read_run(run_dir)
         status = rd.manifest().get("status")
         if status not in (None, "complete"):

@@ -23,15 +23,29 @@ def register(subparsers) -> None:
     )
     sp.add_argument("directory", metavar="RUN_DIR", help="a `uvms run` (or sweep) directory")
     sp.add_argument("--out", metavar="FILE.html", help="default RUN_DIR/report.html")
+    sp.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="read files whose sha256 differs from manifest.json (with a warning)",
+    )
     sp.set_defaults(func=cmd_report)
 
 
 def cmd_report(args) -> int:
+    import sys
     import time
 
+    from ..rundir import MANIFEST, check_target, verify
     from ..viz.report import write_report
 
+    def warn(text):
+        print(f"warning: {text}", file=sys.stderr)
+
     t0 = time.perf_counter()
+    verify(args.directory, check=not args.no_verify, warn=warn)
+    target = Path(args.out) if args.out else Path(args.directory) / "report.html"
+    if (Path(args.directory) / MANIFEST).is_file():  # a run's own files are never replaced
+        check_target(args.directory, target, overwrite=True)
     path = write_report(args.directory, args.out)
     if (Path(args.directory) / "manifest.json").is_file():
         from .animate import _record

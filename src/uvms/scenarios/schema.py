@@ -10,6 +10,7 @@ Controllers register their own schema by ``kind`` (see
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable
 from contextvars import ContextVar
 from typing import Annotated, Any, Literal
@@ -475,6 +476,21 @@ def _check_run_size(sim: SimulationConfig) -> None:
         )
 
 
+_NAME_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]{0,99}")
+
+
+def identifier_name(v: str, key: str) -> str:
+    """A name that becomes part of a path (``runs/NAME-TIMESTAMP``): letters, digits and
+    ``_ . + -``, starting with a letter or digit, no ``..``, at most 100 characters."""
+    if not isinstance(v, str) or not _NAME_RE.fullmatch(v) or ".." in v:
+        raise ValueError(
+            f"{key} = {v!r} is not a name: it becomes part of the run directory's path, so it "
+            "must be 1-100 letters, digits, '_', '.', '+' or '-', starting with a letter or "
+            "digit, without '/', '\\' or '..' (e.g. 'my-study'); choose the folder with --out"
+        )
+    return v
+
+
 class Scenario(Strict):
     """A complete, runnable scenario."""
 
@@ -496,6 +512,11 @@ class Scenario(Strict):
     def _run_size(self):
         _check_run_size(self.simulation)
         return self
+
+    @field_validator("name")
+    @classmethod
+    def _name_is_identifier(cls, v):
+        return identifier_name(v, "name")
 
     @field_validator("sensing", mode="before")
     @classmethod
