@@ -41,9 +41,11 @@ def test_model_check_thrusters_must_span_the_vehicle(tmp_path, capsys):
     assert "ok: m: 6 DOFs" in capsys.readouterr().out
     sway = "direction = [0.0, 1.0, 0.0]"
     bad = _write(tmp_path, thr.replace(sway, "direction = [1.0, 0.0, 0.0]"))
-    assert main(["model", "check", bad]) == 2
+    # as `uvms run` does (issue 20 item 9): fine for a scenario that leaves y uncontrolled,
+    # so a warning naming the DOF and what a scenario must do, not a refusal
+    assert main(["model", "check", bad]) == 0
     err = capsys.readouterr().err
-    assert "m.toml" in err and "DOF y" in err and "[[thrusters]]" in err
+    assert "warning:" in err and "DOF(s) y " in err and "uncontrolled" in err
 
 
 def test_model_check_names_bad_urdf_joint(tmp_path, capsys):

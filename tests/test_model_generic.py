@@ -50,7 +50,8 @@ def random_arm(rng, n_links):
     movable = []
     for k in range(n_links):
         A = rng.normal(size=(3, 3)) * 0.1
-        inertia = A @ A.T + 1e-3 * np.eye(3)
+        S = A @ A.T + 1e-3 * np.eye(3)  # second moments of a mass distribution, m^2 kg
+        inertia = np.trace(S) * np.eye(3) - S  # its inertia: a physical rigid body
         mass = float(rng.uniform(0.1, 3.0))
         links.append(
             f'<link name="l{k}">'

@@ -92,3 +92,48 @@ def git_revision() -> str | None:
     except (OSError, subprocess.TimeoutExpired):
         return None
     return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+#: the largest input file (scenario, sweep, model, URDF) uvms reads, bytes
+MAX_INPUT_BYTES = 50 * 1024 * 1024
+
+
+def read_input_text(path, what: str, *, limit: int = MAX_INPUT_BYTES) -> str:
+    """The UTF-8 text of an input file, checked before it is read.
+
+    Refuses, with :class:`uvms.errors.ConfigError` naming ``what`` and the path,
+    anything that is not a regular file (a directory, ``/dev/zero``, a FIFO that
+    would block), a file over ``limit`` bytes, and text that is not UTF-8.
+    """
+    import stat
+
+    from .errors import ConfigError
+
+    p = Path(path)
+    try:
+        st = os.stat(p)  # never blocks, even on a FIFO
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(p)!r}: cannot read it ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)"
+                if stat.S_ISFIFO(st.st_mode) else "a device or socket")  # fmt: skip
+        raise ConfigError(f"{what} {str(p)!r} is {kind}, not a regular file; give a file path")
+    if st.st_size > limit:
+        raise ConfigError(
+            f"{what} {str(p)!r} is {st.st_size / 2**20:.0f} MiB, over the {limit / 2**20:.0f} "
+            "MiB uvms reads; give the right file"
+        )
+    try:
+        with open(p, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ConfigError(f"{what} {str(p)!r}: cannot read it ({exc.strerror})") from None
+    if len(data) > limit:
+        raise ConfigError(f"{what} {str(p)!r} is over the {limit / 2**20:.0f} MiB uvms reads")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{what} {str(p)!r} is not UTF-8 text (byte {exc.start}: "
+            f"{data[exc.start : exc.start + 1]!r}); save it as UTF-8"
+        ) from None

@@ -64,11 +64,31 @@ def _check(plant, source) -> None:
         raise ConfigError(f"{source}: " + "; ".join(msgs))
 
 
+def _authority_notes(plant) -> list[str]:
+    """What a run with ``actuation.kind = "thrusters"`` would need (the same test it makes)."""
+    lacking = plant.unactuated_dofs()
+    if not lacking:
+        return []
+    return [
+        f"the thrusters cannot produce vehicle DOF(s) {', '.join(lacking)} independently; a "
+        "scenario with actuation.kind = 'thrusters' must leave them uncontrolled "
+        "(controller.controlled false), else `uvms run` refuses it"
+    ]
+
+
 def cmd_check(args) -> int:
+    import warnings
+
     from ..model.files import resolve
 
-    plant = _load(args.model)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plant = _load(args.model)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
     _check(plant, resolve(args.model))
+    for m in _authority_notes(plant):
+        print(f"warning: {m}", file=sys.stderr)
     n_thr = len(plant.spec.thrusters)
     print(
         f"ok: {plant.spec.name}: {plant.dof} DOFs ({plant.vehicle_dofs} vehicle + "
@@ -193,6 +213,6 @@ def cmd_show(args) -> int:
     plant = _load(args.model)
     print(f"file: {resolve(args.model)}")
     print(describe(plant))
-    for m in plant.check():
+    for m in plant.check() + _authority_notes(plant):
         print(f"warning: {m}")
     return 0

@@ -188,19 +188,23 @@ def _urdf_collision_cylinders(xml: str) -> dict[str, tuple]:
 def _read_urdf(spec: ModelFile, base_dir: Path | None, urdf_text: str | None, source: str):
     path = None
     if urdf_text is None:
+        from ..io import read_input_text
+
         path = (base_dir or Path(".")) / spec.arm.urdf
-        try:
-            urdf_text = path.read_text(encoding="utf-8")
-        except OSError as exc:
+        if not path.exists():
             raise ConfigError(
-                f"{source}: arm.urdf = {spec.arm.urdf!r}: cannot read {path} ({exc.strerror}); "
+                f"{source}: arm.urdf = {spec.arm.urdf!r}: cannot read {path} (no such file); "
                 "give a path relative to the model file"
-            ) from None
+            )
+        urdf_text = read_input_text(path, f"{source}: arm.urdf")
     where = str(path) if path is not None else f"{source}: arm.urdf"
     try:
         ET.fromstring(urdf_text)
     except ET.ParseError as exc:
         raise ConfigError(f"{where}: not valid XML ({exc}); fix the URDF") from None
+    from .checks import check_urdf
+
+    check_urdf(urdf_text, where)
     return urdf_text, where
 
 
@@ -238,10 +242,7 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
     arm = spec.arm
     if arm is not None:
         urdf_text, where = _read_urdf(spec, base_dir, urdf_text, source)
-        try:
-            arm_model = pin.buildModelFromXML(urdf_text)
-        except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
-            raise ConfigError(f"{where}: Pinocchio cannot parse the URDF ({exc}); fix it") from None
+        arm_model = _parse_urdf(urdf_text, where)
         root = ET.fromstring(urdf_text)
         children = {j.find("child").get("link") for j in root.findall("joint")}
         roots = [lk.get("name") for lk in root.findall("link") if lk.get("name") not in children]
@@ -282,6 +283,11 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
                 else:
                     q_ref[jm.idx_q] = val
             model = pin.buildReducedModel(model, ids, q_ref)
+        from .checks import check_dof_name, check_drives
+
+        check_drives(spec, urdf_joints, list(arm.lock), dict(arm.joint_names), where)
+        for urdf_name, dof_name in arm.joint_names.items():
+            check_dof_name(dof_name, f"{where}: arm.joint_names.{urdf_name}")
         unknown = sorted(set(arm.joint_names) | set(arm.joint_damping) | set(arm.armature))
         unknown = [k for k in unknown if k != "default" and k not in urdf_joints]
         if unknown:
@@ -289,8 +295,38 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
                 f"{where}: arm joint_names/joint_damping/armature name {unknown}, not movable "
                 f"joints of the URDF; valid: {urdf_joints}"
             )
+    elif spec.drives:
+        raise ConfigError(
+            f"{source}: [[drives]] names {[d.joint for d in spec.drives]}, but the model has no "
+            "[arm]; remove the [[drives]] entries"
+        )
     model.gravity = pin.Motion.Zero()
     return model, _tree(spec, options, model, base, cyl, source)
+
+
+def _parse_urdf(urdf_text: str, where: str):
+    """Pinocchio's model of a URDF; urdfdom's own stderr lines go into the message
+    (on failure) or a warning (on success), never straight to the terminal."""
+    import warnings
+
+    import pinocchio as pin
+
+    from .checks import captured_stderr, clean_native_message
+
+    native: list = []
+    try:
+        with captured_stderr(native):
+            arm_model = pin.buildModelFromXML(urdf_text)
+    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+        said = clean_native_message("".join(native))
+        extra = f"; the parser said: {said}" if said else ""
+        raise ConfigError(
+            f"{where}: Pinocchio cannot parse the URDF ({exc}{extra}); fix it"
+        ) from None
+    said = clean_native_message("".join(native))
+    if said:
+        warnings.warn(f"{where}: the URDF parser said: {said}", stacklevel=2)
+    return arm_model
 
 
 def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: str) -> Tree:

@@ -56,7 +56,9 @@ def resolve(name_or_path) -> Path:
 
 def model_text(name_or_path) -> str:
     """The TOML text of a model file."""
-    return resolve(name_or_path).read_text(encoding="utf-8")
+    from ..io import read_input_text
+
+    return read_input_text(resolve(name_or_path), "model file")
 
 
 def _merge(base: dict, over: dict, path: str = "") -> dict:
@@ -94,9 +96,11 @@ def parse(data: dict, source: str) -> ModelFile:
 
 def read(name_or_path, overrides: dict | None = None) -> tuple[ModelFile, Path, str]:
     """(spec, directory, source name) of a model file, with ``overrides`` merged in."""
+    from ..io import read_input_text
+
     path = resolve(name_or_path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(read_input_text(path, "model file"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
     if overrides:

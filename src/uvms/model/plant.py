@@ -271,9 +271,9 @@ class UVMS:
         th = self._spec.thrusters
         if th:
             out["thruster_position"] = np.array([x.position for x in th], float)
-            out["thruster_direction"] = np.array(
-                [np.asarray(x.direction, float) / np.linalg.norm(x.direction) for x in th]
-            )
+            from .spec import unit_direction
+
+            out["thruster_direction"] = np.array([unit_direction(x.direction) for x in th])
             out["thruster_f_min"] = np.array([x.f_min for x in th], float)
             out["thruster_f_max"] = np.array([x.f_max for x in th], float)
             out["thruster_names"] = tuple(x.name for x in th)
@@ -293,9 +293,10 @@ class UVMS:
         thrusters.
         """
         cols = []
+        from .spec import unit_direction
+
         for t in self._spec.thrusters:
-            d = np.array(t.direction, float)
-            d /= np.linalg.norm(d)
+            d = unit_direction(t.direction)
             r = np.array(t.position, float)
             cols.append(np.concatenate([d, np.cross(r, d)]))
         B = np.array(cols, float).reshape(-1, 6).T
@@ -354,20 +355,29 @@ class UVMS:
         M = self.mass_matrix(np.zeros(self.dof))
         if np.linalg.eigvalsh(M).min() <= 0:
             msgs.append("the mass matrix at rest is not positive definite")
-        if self._spec.thrusters:
-            B = self.thruster_matrix()
-            names = self.dof_names[: self._nvv]
-            for i in range(self._nvv):
-                others = np.delete(B, i, axis=0)
-                # DOF i is producible iff some f moves axis i: B's row i is not all zero
-                # and is not forced by the other rows (rank drops without it)
-                if np.linalg.matrix_rank(B) == np.linalg.matrix_rank(others) or not np.any(B[i]):
-                    msgs.append(
-                        f"the thrusters cannot produce a force on vehicle DOF {names[i]} "
-                        f"independently (thruster matrix rank {np.linalg.matrix_rank(B)} < "
-                        f'{self._nvv}); add or re-orient [[thrusters]], or use dofs = "4dof"'
-                    )
         return msgs
+
+    def unactuated_dofs(self, controlled=None) -> list[str]:
+        """Vehicle DOFs (of the ``controlled`` ones; all if None) the thrusters cannot
+        produce independently of the other controlled ones (empty: all can; no thrusters:
+        empty). The one test both ``uvms model check`` and a thruster-actuated run use:
+        DOF i is producible iff B's rows of the controlled DOFs have full rank."""
+        if not self._spec.thrusters:
+            return []
+        nvv = self._nvv
+        ctrl = np.ones(nvv, bool) if controlled is None else np.asarray(controlled, bool)[:nvv]
+        B = self.thruster_matrix()[ctrl]
+        names = [self.dof_names[i] for i in np.flatnonzero(ctrl)]
+        if not B.shape[0]:
+            return []
+        rank = np.linalg.matrix_rank(B)
+        if rank == B.shape[0]:
+            return []
+        return [
+            names[i]
+            for i in range(len(names))
+            if not np.any(B[i]) or np.linalg.matrix_rank(np.delete(B, i, axis=0)) == rank
+        ]
 
     # --- derived models -------------------------------------------------
     def with_model_error(self, *, added_mass: float = 1.0, damping: float = 1.0,

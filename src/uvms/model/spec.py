@@ -18,9 +18,10 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+# strict, as in scenarios: a TOML integer is a valid float, a string or a boolean is not
+FiniteFloat = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+PosFloat = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(strict=True, ge=0, allow_inf_nan=False)]
 Three = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
 Six = tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
 Matrix3 = tuple[Three, Three, Three]
@@ -180,7 +181,7 @@ class ThrusterSpec(Strict):
 
     @model_validator(mode="after")
     def _check(self):
-        if float(np.linalg.norm(self.direction)) == 0:
+        if not any(self.direction):
             raise ValueError(f"thruster {self.name}: direction must be a non-zero vector")
         if not self.f_min < self.f_max:
             raise ValueError(
@@ -219,9 +220,71 @@ class ModelFile(Strict):
                 raise ValueError(f"{what}: {dup} appear more than once; names must be unique")
         return self
 
+    @model_validator(mode="after")
+    def _bounds(self):
+        _physical_bounds(self)
+        return self
+
     def buoyancy(self) -> float:
         """Vehicle buoyancy, N."""
         v = self.vehicle
         if v.buoyancy is not None:
             return float(v.buoyancy)
         return float(self.water_density * self.gravity * v.displaced_volume)
+
+
+# --- physical bounds (issue 20): values that pass the types but no vehicle has -------
+
+#: kg/m³: fresh water 1000, sea water about 1025, the densest natural brines about 1230
+WATER_DENSITY_RANGE = (900.0, 1300.0)
+#: m/s²: Earth 9.78-9.83; the range admits other bodies' oceans (Europa 1.3)
+GRAVITY_RANGE = (1.0, 30.0)
+#: kg: the heaviest vehicle a model file may describe (work-class ROVs weigh about 5 t)
+MAX_VEHICLE_MASS = 1e5
+#: the vehicle's buoyancy is within these factors of its own weight
+BUOYANCY_RATIO = (0.05, 20.0)
+#: an added-mass entry is at most this factor times the vehicle's mass (kg, kg m, kg m²)
+ADDED_MASS_RATIO = 100.0
+
+
+def unit_direction(d) -> np.ndarray:
+    """``d / |d|`` without overflow for huge entries (scaled by max |d_i| first)."""
+    a = np.asarray(d, float)
+    a = a / np.abs(a).max()
+    return a / np.linalg.norm(a)
+
+
+def _physical_bounds(m: ModelFile) -> None:
+    """Refuse values a model file's types admit but no UVMS has (names the key and range)."""
+    lo, hi = WATER_DENSITY_RANGE
+    if not lo <= m.water_density <= hi:
+        raise ValueError(
+            f"water_density = {m.water_density:g} kg/m^3 is outside {lo:g}..{hi:g} (fresh water "
+            "1000, sea water about 1025)"
+        )
+    lo, hi = GRAVITY_RANGE
+    if not lo <= m.gravity <= hi:
+        raise ValueError(f"gravity = {m.gravity:g} m/s^2 is outside {lo:g}..{hi:g} (Earth 9.81)")
+    v = m.vehicle
+    if v.mass > MAX_VEHICLE_MASS:
+        raise ValueError(
+            f"vehicle.mass = {v.mass:g} kg is over {MAX_VEHICLE_MASS:g} kg; give the mass in kg"
+        )
+    weight = v.mass * m.gravity
+    b = m.buoyancy()
+    lo, hi = BUOYANCY_RATIO
+    if not lo * weight <= b <= hi * weight:
+        key = "buoyancy" if v.buoyancy is not None else "displaced_volume"
+        val = v.buoyancy if v.buoyancy is not None else v.displaced_volume
+        raise ValueError(
+            f"vehicle.{key} = {val:g} gives a buoyancy of {b:.4g} N against the vehicle's weight "
+            f"{weight:.4g} N; it must lie within {lo:g}..{hi:g} times the weight (a UVMS is "
+            "near neutral): check the unit (N, m^3)"
+        )
+    ma = np.abs(np.array(v.added_mass, float))
+    if ma.max() > ADDED_MASS_RATIO * v.mass:
+        i, j = np.unravel_index(int(np.argmax(ma)), ma.shape)
+        raise ValueError(
+            f"vehicle.added_mass[{i}][{j}] = {v.added_mass[i][j]:g} is over {ADDED_MASS_RATIO:g} "
+            f"times the vehicle's mass ({v.mass:g} kg); give M_A in kg, kg m, kg m^2"
+        )

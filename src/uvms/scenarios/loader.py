@@ -531,12 +531,10 @@ def _model_actuation(cfg, plant, T: float, controlled=None):
     nvv = len(plant.vehicle_axes)
     ctrl = np.ones(nvv, bool) if controlled is None else np.asarray(controlled, bool)[:nvv]
     B = plant.thruster_matrix()[ctrl]
-    if B.shape[0] and np.linalg.matrix_rank(B) < B.shape[0]:
+    lacking = plant.unactuated_dofs(ctrl)
+    if lacking:
         names = [plant.dof_names[i] for i in np.flatnonzero(ctrl)]
-        rank = np.linalg.matrix_rank(B)
-        bad = next(i for i in range(len(names))
-                   if np.linalg.matrix_rank(np.delete(B, i, axis=0)) == rank)  # fmt: skip
-        name = names[bad]
+        name = lacking[0]
         raise ConfigError(
             f"actuation.kind = 'thrusters': the thrusters of {plant.spec.name!r} cannot produce "
             f"controlled DOF {name} independently of {', '.join(n for n in names if n != name)} "

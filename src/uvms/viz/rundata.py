@@ -100,10 +100,11 @@ def _thrusters(scenario, plant) -> dict | None:
     act = getattr(scenario, "actuation", None)
     spec_thr = getattr(getattr(plant, "spec", None), "thrusters", None)
     if spec_thr:  # a model file's [[thrusters]] (issue 9)
-        d = np.array([t.direction for t in spec_thr], float)
+        from ..model.spec import unit_direction
+
         return {
             "position": np.array([t.position for t in spec_thr], float),
-            "direction": d / np.linalg.norm(d, axis=1, keepdims=True),
+            "direction": np.array([unit_direction(t.direction) for t in spec_thr]),
             "f_min": np.array([t.f_min for t in spec_thr], float),
             "f_max": np.array([t.f_max for t in spec_thr], float),
             "names": tuple(t.name for t in spec_thr),
