@@ -224,7 +224,32 @@ def run_scenario(
     rd = RunDir(out, overwrite=overwrite, meta=_manifest_meta(as_run, scenario, resolved))
     with rd:
         atomic_write_text(out / "scenario.toml", as_run)
+        copy_model(setup.plant, rd)
         return _run_and_write(setup, rd, warn_msgs, progress, figures, notify)
+
+
+#: the run directory's folder for the copy of a custom model (model file, URDF, meshes)
+MODEL_DIR = "model"
+
+
+def copy_model(plant, rd: RunDir) -> str | None:
+    """Copy a custom model's files into ``RUN/model/`` (listed and hashed in the manifest
+    like every file), so the run directory is self-contained: ``uvms report``,
+    ``animate`` and replays load the copies, never the originals, which may change.
+    Records ``model_copy`` (the copied model file) and ``model_source`` in the manifest."""
+    from .io import atomic_write_with
+    from .model.files import bundle
+
+    files = bundle(plant)
+    if not files:
+        return None
+    for name, data in files:
+        p = rd.path / MODEL_DIR / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_with(p, lambda tmp, data=data: Path(tmp).write_bytes(data))
+    copy = f"{MODEL_DIR}/{files[0][0]}"
+    rd.update(model_copy=copy, model_source=str(Path(plant._source).resolve()))
+    return copy
 
 
 def _scenario_source(obj, overrides):

@@ -140,3 +140,45 @@ def load(name_or_path, **overrides):
     file_over, options = split_overrides(overrides)
     spec, base_dir, source = read(name_or_path, file_over)
     return from_spec(spec, options, base_dir=base_dir, source=source)
+
+
+def bundle(plant) -> list[tuple[str, bytes]]:
+    """The files that define a plant built from a model file on disk, for a run directory.
+
+    Returns ``(relative name, content)`` pairs: the model file (its own name), its URDF
+    and the meshes the URDF names by relative path, at the same relative paths as
+    beside the model file, so that the copies load alone. A URDF named by an absolute
+    path or one outside the model's folder goes to ``urdf/NAME`` and the copied model
+    file names it there. Empty for a built-in model (its files ship with uvms) or a
+    plant built from parameters.
+    """
+    import re
+    import xml.etree.ElementTree as ET
+
+    from ..io import read_input_text
+
+    src = Path(str(getattr(plant, "_source", "")))
+    builtin = Path(str(resources.files(_BUILTIN)))
+    if not src.is_file() or builtin.resolve() in src.resolve().parents:
+        return []
+    text = read_input_text(src, "model file")
+    out = []
+    arm = plant.spec.arm
+    if arm is not None:
+        urdf = src.parent / arm.urdf
+        rel = Path(arm.urdf)
+        if rel.is_absolute() or ".." in rel.parts:
+            rel = Path("urdf") / urdf.name
+            text = re.sub(r'(?m)^(\s*urdf\s*=\s*)(["\']).*?\2', lambda m: f'{m.group(1)}"{rel}"',
+                          text, count=1)  # fmt: skip
+        urdf_text = read_input_text(urdf, "arm.urdf")
+        out.append((rel.as_posix(), urdf_text.encode("utf-8")))
+        for mesh in ET.fromstring(urdf_text).iter("mesh"):
+            name = mesh.get("filename") or ""
+            mp = Path(name)
+            if not name or "://" in name or mp.is_absolute() or ".." in mp.parts:
+                continue  # package:// and absolute meshes are not copied
+            f = urdf.parent / mp
+            if f.is_file():
+                out.append(((rel.parent / mp).as_posix(), f.read_bytes()))
+    return [(src.name, text.encode("utf-8"))] + out

@@ -329,8 +329,26 @@ def load_scenario_text(name_or_path: str, overrides: list[str] | None = None):
     else:
         text = builtin_text(name_or_path)
         source = name_or_path
-    data = apply_overrides(parse_toml(text, source), overrides or [])
+    parsed = parse_toml(text, source)
+    if source == str(path) and path.is_file():
+        anchor_model_path(parsed, path.parent)
+    data = apply_overrides(parsed, overrides or [])
     return text, data, validate(data, source)
+
+
+def anchor_model_path(data: dict, base_dir) -> dict:
+    """Make ``[plant] model`` a path relative to the file that names it (``base_dir``),
+    not to the working directory: a relative path becomes an absolute one (in place).
+    Built-in model names and absolute paths are left as they are."""
+    from ..model.files import builtin_names
+
+    plant = data.get("plant") if isinstance(data, dict) else None
+    model = plant.get("model") if isinstance(plant, dict) else None
+    if isinstance(model, str) and model and model not in builtin_names():
+        p = Path(model)
+        if not p.is_absolute():
+            plant["model"] = str((Path(base_dir) / p).resolve())
+    return data
 
 
 def load_scenario(name_or_path: str, overrides: list[str] | None = None) -> Scenario:

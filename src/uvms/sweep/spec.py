@@ -221,7 +221,13 @@ def load_spec(path: str | Path) -> tuple[SweepSpec, Path]:
     p = Path(path)
     if not p.is_file():
         raise SpecError(f"sweep file {str(path)!r} does not exist")
-    return parse_spec(parse_toml(p.read_text(encoding="utf-8"), str(p)), str(p)), p.parent
+    from ..io import read_input_text
+
+    try:
+        text = read_input_text(p, "sweep file")
+    except ConfigError as exc:
+        raise SpecError(str(exc)) from None
+    return parse_spec(parse_toml(text, str(p)), str(p)), p.parent
 
 
 # --------------------------------------------------------------------------- expansion
@@ -321,7 +327,14 @@ def _load_base(spec: SweepSpec, here: Path) -> tuple[str, dict]:
         from ..scenarios.loader import builtin_text
 
         builtin_text(name)  # raises with the valid names and a near miss
-    return str(p), parse_toml(p.read_text(encoding="utf-8"), str(p))
+    from ..io import read_input_text
+    from ..scenarios.loader import anchor_model_path
+
+    try:
+        data = parse_toml(read_input_text(p, "sweep scenario file"), str(p))
+    except ConfigError as exc:
+        raise SpecError(str(exc)) from None
+    return str(p), anchor_model_path(data, p.parent)
 
 
 def _validate(data: dict, what: str):
@@ -369,12 +382,14 @@ def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> 
     grid value the scenario rejects, or a scale on a non-number; values drawn
     at random are checked per run (an invalid draw is a row, not an error).
     """
-    from ..scenarios.loader import get_key, set_key
+    from ..scenarios.loader import anchor_model_path, get_key, set_key
 
     here = Path(here)
     base_source, raw = _load_base(spec, here)
     base = copy.deepcopy(raw)
     for key, value in spec.set.items():
+        if key == "plant.model" and isinstance(value, str):  # relative to the sweep file
+            value = anchor_model_path({"plant": {"model": value}}, here)["plant"]["model"]
         try:
             set_key(base, key, value)
         except ConfigError as exc:

@@ -123,6 +123,22 @@ def _thrusters(scenario, plant) -> dict | None:
     }
 
 
+def with_model_copy(d: Path, manifest: dict, resolved):
+    """The resolved scenario with ``[plant] model`` pointing at the run's own copy of a
+    custom model (``manifest["model_copy"]``), so that a run directory replays what ran."""
+    copy = manifest.get("model_copy")
+    if not isinstance(resolved, dict) or not isinstance(copy, str):
+        return resolved
+    p = d / copy
+    if ".." in Path(copy).parts or not p.is_file():
+        raise RunDirError(f"{d}: the run's copy of its model, {copy}, is missing; run it again")
+    import copy as _copy
+
+    out = _copy.deepcopy(resolved)
+    out.setdefault("plant", {})["model"] = str(p.resolve())
+    return out
+
+
 def load_run(path) -> RunData:
     """Load and check a run directory; raise :class:`RunDirError` naming what is wrong."""
     from ..scenarios.loader import build, validate
@@ -160,7 +176,7 @@ def load_run(path) -> RunData:
     n = int(np.argmin(good)) if not good.all() else t.size
     if n < 1:
         raise RunDirError(f"{traj}: the first state is not finite; nothing to draw")
-    resolved = manifest.get("scenario_resolved")
+    resolved = with_model_copy(d, manifest, manifest.get("scenario_resolved"))
     text = (
         (d / "scenario.toml").read_text(encoding="utf-8") if (d / "scenario.toml").is_file() else ""
     )

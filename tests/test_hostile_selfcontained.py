@@ -1,0 +1,58 @@
+"""Issue 20 item 4: a run with a custom model is self-contained."""
+
+import json
+import shutil
+
+from uvms.cli import main
+from uvms.model.files import builtin_path
+from uvms.scenarios.loader import builtin_text
+
+SHORT = ["--set", "simulation.duration=0.2", "--set", "analysis.steady_from=0.05",
+         "--set", "trajectory.truncate=true",
+         "--quiet", "--no-figures"]  # fmt: skip
+
+
+def _project(tmp_path):
+    """proj/s.toml naming model = "m.toml" beside it, with the URDF under alpha5/."""
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    src = builtin_path("bluerov2-heavy-alpha5")
+    shutil.copy(src, proj / "m.toml")
+    shutil.copytree(src.parent / "alpha5", proj / "alpha5")
+    text = builtin_text("bluerov2-alpha5").replace('model = "bluerov2-heavy-alpha5"',
+                                                   'model = "m.toml"')  # fmt: skip
+    (proj / "s.toml").write_text(text)
+    return proj
+
+
+def test_a_custom_model_is_resolved_beside_the_scenario_and_copied(tmp_path, monkeypatch, capsys):
+    proj = _project(tmp_path)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the working directory holds no m.toml
+    out = tmp_path / "run"
+    assert main(["run", str(proj / "s.toml"), "--out", str(out), *SHORT]) in (0, 1)
+    m = json.loads((out / "manifest.json").read_text())
+    names = {f["name"] for f in m["files"]}
+    assert {"model/m.toml", "model/alpha5/alpha5.urdf"} <= names
+    assert m["model_copy"] == "model/m.toml"
+    # the original changes (a different URDF): the run directory still means what ran
+    (proj / "alpha5" / "alpha5.urdf").write_text("<robot name='broken'/>")
+    shutil.rmtree(proj)
+    other = tmp_path / "other"
+    other.mkdir()
+    monkeypatch.chdir(other)
+    capsys.readouterr()
+    assert main(["report", str(out), "--out", str(other / "r.html")]) == 0, capsys.readouterr().err
+    assert (other / "r.html").stat().st_size > 1000
+
+
+def test_a_changed_copy_of_the_model_is_refused_on_read(tmp_path, capsys):
+    proj = _project(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", str(proj / "s.toml"), "--out", str(out), *SHORT]) in (0, 1)
+    urdf = out / "model" / "alpha5" / "alpha5.urdf"
+    urdf.write_text(urdf.read_text().replace('<mass value="0.429"/>', '<mass value="0.5"/>'))
+    capsys.readouterr()
+    assert main(["report", str(out), "--out", str(tmp_path / "r.html")]) == 2
+    assert "alpha5.urdf" in capsys.readouterr().err
