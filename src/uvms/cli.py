@@ -173,7 +173,15 @@ def _terminate_as_interrupt():
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """A Python warning as one ``warning:`` line on stderr (no source file and line)."""
+    (file or sys.stderr).write(f"warning: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    warnings.showwarning = _one_line_warning
     _load_extra_commands()
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -244,10 +244,20 @@ def read_run(run_dir: Path) -> tuple[list, dict]:
     run_dir = Path(run_dir)
     pq_path, npz_path = run_dir / "trajectory.parquet", run_dir / "trajectory.npz"
     if pq_path.is_file():
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pq.read_table(pq_path)
-        meta = json.loads(table.schema.metadata[b"uvms"])
+        from .errors import ConfigError
+
+        try:
+            table = pq.read_table(pq_path)
+            meta = json.loads(table.schema.metadata[b"uvms"])
+        except (pa.ArrowException, OSError, ValueError, KeyError, TypeError) as exc:
+            raise ConfigError(
+                f"{str(pq_path)!r} cannot be read ({str(exc).splitlines()[0][:200]}): the file "
+                "is corrupted or truncated; export from trajectory.npz by moving it away, or "
+                "run the scenario again"
+            ) from None
         cols = []
         for f in table.schema:
             md = {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}

@@ -44,6 +44,12 @@ def register(subparsers) -> None:
                    help="local worker processes (default: one per core)")  # fmt: skip
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="join an existing Dask cluster, e.g. tcp://host:8786")  # fmt: skip
+    sp.add_argument(
+        "--max-runs",
+        type=int,
+        metavar="N",
+        help="run a sweep of more than 10,000 runs (up to N); see docs/sweeps.md",
+    )
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument(
@@ -70,6 +76,10 @@ def _dir(args, verb: str):
     return d
 
 
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
 def cmd_sweep(args) -> int:
     from ..errors import ConfigError
 
@@ -90,6 +100,8 @@ def cmd_sweep(args) -> int:
         raise ConfigError(f"unexpected argument {args.dir!r}; the output directory is --out DIR")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.max_runs is not None and args.max_runs < 1:
+        raise ConfigError(f"--max-runs must be >= 1, got {args.max_runs}")
     from ..sweep.engine import run_sweep
 
     def on_plan(plan, n_done):
@@ -102,7 +114,8 @@ def cmd_sweep(args) -> int:
 
     try:
         res = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                        quiet=args.quiet, figures=not args.no_figures, on_plan=on_plan)  # fmt: skip
+                        quiet=args.quiet, figures=not args.no_figures, on_plan=on_plan,
+                        max_runs=args.max_runs, warn=_warn)  # fmt: skip
     except KeyboardInterrupt:
         print("uvms: sweep interrupted; finished runs are in the table, rerun the same command "
               "to resume", file=sys.stderr)  # fmt: skip

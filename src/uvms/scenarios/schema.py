@@ -303,6 +303,17 @@ class TrajectoryConfig(Strict):
 
     _n = field_validator("initial")(_length())
 
+    @field_validator("segments")
+    @classmethod
+    def _some_segment(cls, v):
+        if not v:
+            raise ValueError(
+                "trajectory.segments is empty: a waypoints trajectory needs at least one "
+                "[[trajectory.segments]] (to hold a pose, give one segment whose 'to' is the "
+                "initial pose)"
+            )
+        return v
+
 
 class DisturbanceConfig(Strict):
     kind: Literal["none", "sine"] = "none"

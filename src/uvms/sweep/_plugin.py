@@ -14,10 +14,14 @@ class WarmUp(WorkerPlugin):
         self.base = base
 
     def setup(self, worker):
+        import warnings
+
         from ..scenarios.loader import build, validate
         from .execute import warm_up
 
         try:
-            warm_up(build(validate(self.base, "warm-up")))
+            with warnings.catch_warnings():  # each run reports its own warnings in its row
+                warnings.simplefilter("ignore")
+                warm_up(build(validate(self.base, "warm-up")))
         except Exception:  # noqa: BLE001 - the runs report their own problems
             pass

@@ -186,12 +186,33 @@ def run_tasks(
                 if on_result:
                     on_result(run, r)
             f.release()
+    except BaseException:
+        if own:  # Ctrl-C / SIGTERM: stop quietly and promptly (no CRITICAL tracebacks)
+            _silence_distributed()
+        raise
     finally:
         if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            _close(client, cluster)
     return results
+
+
+def _silence_distributed() -> None:
+    """Mute distributed's loggers: a shutdown on Ctrl-C makes them log CRITICAL tracebacks
+    of the tasks it cancels, which say nothing to the user."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 10)
+
+
+def _close(client, cluster) -> None:
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        client.close(timeout=3)
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=3)
 
 
 @dataclass
@@ -213,6 +234,7 @@ def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
 
     meta = out / "sweep.json"
     fp = plan.fingerprint()
+    _refuse_foreign(out)
     if meta.exists():
         try:
             old = json.loads(meta.read_text(encoding="utf-8"))
@@ -243,6 +265,74 @@ def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
         return []
     ids = {r.run_id for r in plan.runs}
     return [r for r in read_rows(path) if r.get("run_id") in ids and r.get("status") in FINAL]
+
+
+#: what a sweep directory may hold besides its figures (``*.png``)
+SWEEP_FILES = ("sweep.toml", "sweep.json", "results.parquet", "runs", "report.html", ".uvms.lock")
+
+
+def _refuse_foreign(out: Path) -> None:
+    """A sweep goes into a new or empty folder or a sweep directory, never a folder that
+    holds something else (user files, a run directory): the files would mix."""
+    if not out.is_dir():
+        return
+    names = sorted(p.name for p in out.iterdir() if p.name != ".uvms.lock")
+    if not names or (out / "sweep.json").is_file():
+        return
+    what = "a uvms run directory (manifest.json)" if "manifest.json" in names else (
+        f"not a sweep directory (no sweep.json; it holds {', '.join(names[:3])}"
+        f"{', ...' if len(names) > 3 else ''})")  # fmt: skip
+    raise SweepDirError(
+        f"--out {str(out)!r} is not empty and is {what}; a sweep never mixes its files with "
+        "others: choose a new or empty directory"
+    )
+
+
+def _lock(out: Path):
+    """Hold the run directory's lock (``.uvms.lock``) on DIR while the sweep runs: a second
+    sweep into the same DIR is refused instead of running every run again."""
+    from ..rundir import RunDir
+
+    out.mkdir(parents=True, exist_ok=True)
+    rd = RunDir(out, flag="--out")
+    rd.lock_existing()
+    return rd
+
+
+#: bytes one local Dask worker process needs before any run: Python, numpy, numba, pinocchio,
+#: uvms's compiled kernels and distributed (measured: 6 workers took about 2 GB)
+WORKER_BYTES = 400 * 2**20
+
+
+def cap_workers(requested: int | None, base: dict, n_runs: int, warn) -> int:
+    """Local worker processes: ``requested`` (default one per core), capped at the runs to
+    do and at what fits in the available memory (:data:`WORKER_BYTES` plus one run's
+    arrays each); ``warn(text)`` names the numbers when it caps."""
+    from ..runner import check_memory
+    from ..scenarios.loader import build, validate
+    from ..sim.simulator import available_memory, format_bytes
+
+    n = requested or default_workers()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run_bytes = check_memory(build(validate(copy.deepcopy(base), "sweep base")))
+    except ConfigError:
+        raise
+    except Exception:  # noqa: BLE001 - the runs report their own problems
+        run_bytes = 0
+    per = WORKER_BYTES + run_bytes
+    have = available_memory()
+    if have is not None:
+        fit = max(1, int(0.8 * have) // per)
+        if n > fit:
+            warn(
+                f"--workers {n}: each worker needs about {format_bytes(per)} "
+                f"({format_bytes(WORKER_BYTES)} for the process, {format_bytes(run_bytes)} for "
+                f"one run) and {format_bytes(have)} is available, which fits {fit}; using {fit}"
+            )
+            n = fit
+    return max(1, min(n, n_runs))
 
 
 class _Progress:
@@ -289,6 +379,8 @@ def run_sweep(
     on_plan: Callable[[SweepPlan, int], None] | None = None,
     batch: bool = True,
     threads: int = 1,
+    max_runs: int | None = None,
+    warn: Callable[[str], None] | None = None,
 ) -> SweepOutcome:
     """Expand a sweep file, run what DIR does not hold yet, write the table and figures.
 
@@ -299,17 +391,54 @@ def run_sweep(
     a few per task (the same rows; docs/sweeps.md); ``threads``: numba
     threads per batch task (1 suits one single-threaded worker per core).
     """
-    from .table import row_for, write_table
+
+    from ..io import read_input_text
 
     spec_path = Path(spec_path)
     spec, here = load_spec(spec_path)
-    plan = expand(spec, here, str(spec_path))
+    plan = expand(spec, here, str(spec_path), max_runs=max_runs)
     out = Path(out) if out is not None else Path("runs") / f"sweep-{spec_path.stem}"
-    rows = _check_dir(out, plan, spec_path.read_text(encoding="utf-8"))
-    done = {r["run_id"] for r in rows}
-    todo = [r for r in plan.runs if r.run_id not in done]
-    if on_plan is not None:
-        on_plan(plan, len(done))
+    _refuse_foreign(out)
+    lock = _lock(out)
+    try:
+        rows = _check_dir(out, plan, read_input_text(spec_path, "sweep file"))
+        done = {r["run_id"] for r in rows}
+        todo = [r for r in plan.runs if r.run_id not in done]
+        if client is None and scheduler is None and not in_process and todo:
+            workers = cap_workers(workers, next(iter(plan.base.values())), len(todo),
+                                  warn or (lambda text: None))  # fmt: skip
+        if on_plan is not None:
+            on_plan(plan, len(done))
+        return _run_plan(plan, spec, out, rows, done, todo, workers=workers,
+                         scheduler=scheduler, client=client, processes=processes,
+                         in_process=in_process, quiet=quiet, figures=figures, flush_s=flush_s,
+                         stop_after=stop_after, batch=batch, threads=threads)  # fmt: skip
+    finally:
+        lock.release()
+
+
+def _run_plan(
+    plan,
+    spec,
+    out,
+    rows,
+    done,
+    todo,
+    *,
+    workers,
+    scheduler,
+    client,
+    processes,
+    in_process,
+    quiet,
+    figures,
+    flush_s,
+    stop_after,
+    batch,
+    threads,
+) -> SweepOutcome:
+    from .table import row_for, write_table
+
     meta = {"uvms_sweep": plan.fingerprint()}
     t0 = time.perf_counter()
     progress = _Progress(len(plan.runs), len(done), quiet)

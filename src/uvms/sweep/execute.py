@@ -168,6 +168,29 @@ def _fail(out: dict, exc: Exception) -> None:
         out["status"], out["message"] = "error", last
 
 
+def _fold_warnings(fn):
+    """Run a task with every Python warning (a UserWarning, numpy's RuntimeWarning) caught
+    and added to its rows' ``warnings`` metric, never printed on the worker's stderr with
+    its source line."""
+    import functools
+
+    @functools.wraps(fn)
+    def task(*args, **kwargs):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = fn(*args, **kwargs)
+        extra = list(dict.fromkeys(str(w.message) for w in caught))
+        for r in [res] if isinstance(res, dict) else res:
+            if extra:
+                m = r.setdefault("metrics", {})
+                have = list(m.get("warnings") or [])
+                m["warnings"] = have + [x for x in extra if x not in have]
+        return res
+
+    return task
+
+
+@_fold_warnings
 def run_task(bases: dict, run, options: dict | None = None) -> dict[str, Any]:
     """Run one sweep run; returns ``{run_id, status, message, wall_s, worker, metrics[, trace]}``.
 
@@ -251,6 +274,7 @@ def _warm_batch(setup, threads: int) -> bool:
 BATCH_MEMORY = 512 * 2**20
 
 
+@_fold_warnings
 def run_batch(bases: dict, runs: list, options: dict | None = None) -> list[dict[str, Any]]:
     """Run several sweep runs as one task; one :func:`run_task`-style result per run, in order.
 

@@ -137,6 +137,7 @@ def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
 
     if not isinstance(data, dict):
         raise SpecError(f"{source}: a sweep file must be a table")
+    _check_top_keys(data, source)
     data = dict(data)
     for name in ("set", "grid", "random"):
         if name in data and not isinstance(data[name], dict):
@@ -196,6 +197,13 @@ def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
     except ValidationError as exc:
         e = exc.errors()[0]
         loc = ".".join(str(p) for p in e["loc"] if p != "dists")
+        if e["type"] == "missing" and loc == "scenario":
+            raise SpecError(
+                f'{source}: the sweep file needs scenario = "NAME" (a built-in scenario name, '
+                "or a path relative to the sweep file)"
+            ) from None
+        if e["type"] == "missing":
+            raise SpecError(f"{source}: required key {loc!r} is missing") from None
         if e["type"] == "extra_forbidden":
             raise SpecError(
                 f"{source}: unknown key {loc!r} in the sweep file; valid: "
@@ -205,6 +213,66 @@ def parse_spec(data: dict, source: str = "<sweep>") -> SweepSpec:
         raise SpecError(
             f"{source}: {loc} = {e.get('input')!r}: {e['msg'].removeprefix('Value error, ')}"
         ) from None
+
+
+#: what users write for a sweep file's keys, and the key they mean
+_SYNONYMS = {"base": "scenario", "base_scenario": "scenario", "scenario_file": "scenario",
+             "seed": "seeds", "controller": "controllers", "sample": "random",
+             "samples": "random", "fixed": "set", "overrides": "set"}  # fmt: skip
+#: fields of :class:`SweepSpec` the parser fills in itself (never a user's key)
+_INTERNAL = ("grid_scale",)
+
+
+def _check_top_keys(data: dict, source: str) -> None:
+    """An unknown top-level key is named with the key it is most likely meant to be."""
+    import difflib
+
+    valid = [k for k in SweepSpec.model_fields if k not in _INTERNAL]
+    for k in data:
+        if k in valid:
+            continue
+        close = [_SYNONYMS[k]] if k in _SYNONYMS else difflib.get_close_matches(k, valid, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise SpecError(
+            f"{source}: unknown key {k!r}{hint}; a sweep file's keys are {', '.join(valid)} "
+            "(scenario keys go in [set], [grid] or [random], quoted)"
+        )
+
+
+#: the most runs a sweep may have without ``--max-runs`` (docs/sweeps.md)
+MAX_RUNS = 10_000
+
+
+def run_count(spec: SweepSpec) -> int:
+    """How many runs a sweep expands to: controllers x grid points x samples x seeds
+    (exact integer arithmetic, computed before anything is expanded)."""
+    n = len(spec.controllers) if spec.controllers else 1
+    for values in spec.grid.values():
+        n *= len(values)
+    if spec.random:
+        n *= spec.random.samples
+    return n * (spec.seeds if isinstance(spec.seeds, int) else len(spec.seeds))
+
+
+def check_size(spec: SweepSpec, max_runs: int | None, source: str) -> int:
+    """The run count; :class:`SpecError` if it is over ``max_runs`` (default
+    :data:`MAX_RUNS`), naming the count, its factors and ``--max-runs``."""
+    limit = MAX_RUNS if max_runs is None else int(max_runs)
+    n = run_count(spec)
+    if n > limit:
+        parts = [f"{len(spec.controllers)} controllers"] if spec.controllers else []
+        parts += [f"{len(v)} {k}" for k, v in spec.grid.items()]
+        if spec.random:
+            parts.append(f"{spec.random.samples} samples")
+        seeds = spec.seeds if isinstance(spec.seeds, int) else len(spec.seeds)
+        if seeds > 1:
+            parts.append(f"{seeds} seeds")
+        raise SpecError(
+            f"{source}: the sweep has {n:,} runs ({' x '.join(parts) or '1'}), over the limit "
+            f"of {limit:,}; shrink the grid, or pass --max-runs {n} to run it anyway "
+            "(docs/sweeps.md)"
+        )
+    return n
 
 
 def _check_key_syntax(parse_key, source, table, key):
@@ -375,7 +443,8 @@ def _probe_key_only(base: dict, key: str, value, source: str) -> None:
             raise SpecError(f"{source}: [random] {key!r}: {msg.removeprefix(': ')}") from None
 
 
-def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> SweepPlan:
+def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>",
+           max_runs: int | None = None) -> SweepPlan:  # fmt: skip
     """Resolve the base scenario(s), check every key, draw the samples, list the runs.
 
     Raises :class:`SpecError` (exit 2 on the command line) for a bad key, a
@@ -384,6 +453,7 @@ def expand(spec: SweepSpec, here: str | Path = ".", source: str = "<sweep>") -> 
     """
     from ..scenarios.loader import anchor_model_path, get_key, set_key
 
+    check_size(spec, max_runs, source)
     here = Path(here)
     base_source, raw = _load_base(spec, here)
     base = copy.deepcopy(raw)

@@ -158,15 +158,28 @@ def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = 
 
 def read_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """(columns as numpy arrays, metadata) of a results file."""
-    import pyarrow.parquet as pq
-
-    t = pq.read_table(path)
+    t = _read(path)
     meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
     return {name: t.column(name).to_numpy(zero_copy_only=False) for name in t.column_names}, meta
 
 
 def read_rows(path: Path) -> list[dict]:
     """The rows of a results file as dicts (for resuming)."""
+    return _read(path).to_pylist()
+
+
+def _read(path: Path):
+    """The Arrow table of a results file; a corrupt or truncated file is a
+    :class:`uvms.errors.ConfigError` naming it (never pyarrow's traceback)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return pq.read_table(path).to_pylist()
+    from ..errors import ConfigError
+
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise ConfigError(
+            f"{str(path)!r} cannot be read as Parquet ({str(exc).splitlines()[0][:200]}): the "
+            "file is corrupted or truncated; delete it (a sweep then runs every run again)"
+        ) from None

@@ -595,9 +595,9 @@ def run_report(run: RunData) -> str:
 
 def _read_parquet(path: Path):
     try:
-        import pyarrow.parquet as pq
+        from ..sweep.table import _read
 
-        tab = pq.read_table(path)
+        tab = _read(path)
         return {c: tab.column(c).to_pylist() for c in tab.column_names}
     except ImportError:
         pass
