@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +70,9 @@ def test_a_second_run_into_a_locked_directory_is_refused(tmp_path, capsys):
     out = tmp_path / "run"
     holder = subprocess.Popen(
         [sys.executable, "-c",
-         "import sys, time; from uvms.rundir import RunDir; r = RunDir(sys.argv[1]).open(); "
-         "print('locked', flush=True); time.sleep(60)", str(out)],
-        stdout=subprocess.PIPE, text=True,
+         "import sys; from uvms.rundir import RunDir; r = RunDir(sys.argv[1]).open(); "
+         "print('locked', flush=True); sys.stdin.readline()", str(out)],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
         assert holder.stdout.readline().strip() == "locked"
@@ -234,25 +233,65 @@ def test_second_ctrl_c_while_saving_keeps_the_partial_trajectory(tmp_path, monke
     assert [f["name"] for f in m["files"]] == ["scenario.toml", "trajectory.npz"]
 
 
-def test_ctrl_c_twice_on_the_command_line(tmp_path):
-    """Real SIGINTs to a real `uvms run`: exit 130, the trajectory so far on disk, incomplete."""
-    out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "uvms.cli", "run", "pool-experiment", "--out", str(out),
+#: `uvms run` as a child that stops at points the test names and waits for the test there
+#: (one line on stdin), so that the signals arrive where the test means them, however
+#: loaded the machine is: HOLD at the first progress call at or past the given fraction,
+#: SAVING inside the shielded save of the trajectory after the interruption
+HELD_RUN = """
+import sys
+import uvms.cli as cli
+import uvms.runner as runner
+at = float(sys.argv.pop(1))
+real_call, real_save = cli.Progress.__call__, runner.atomic_savez
+def call(self, k, n):
+    real_call(self, k, n)
+    if k >= at * n and not getattr(self, "held", False):
+        self.held = True
+        print("HOLD", flush=True)
+        sys.stdin.readline()
+def save(*a, **k):
+    print("SAVING", flush=True)
+    sys.stdin.readline()
+    return real_save(*a, **k)
+cli.Progress.__call__ = call
+runner.atomic_savez = save
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def _held_run(out, at):
+    return subprocess.Popen(
+        [sys.executable, "-c", HELD_RUN, str(at), "run", "pool-experiment", "--out", str(out),
          "--no-figures"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    lines = []
-    for line in proc.stderr:
-        lines.append(line)
-        if " 25% " in line:
-            proc.send_signal(signal.SIGINT)
-        if line.startswith("saving partial results"):
-            time.sleep(0.05)
-            proc.send_signal(signal.SIGINT)
-            break
-    err = "".join(lines) + proc.stderr.read()
-    assert proc.wait(timeout=120) == 130, err
+
+
+def _until(proc, marker):
+    for line in proc.stdout:
+        if line.strip() == marker:
+            return
+    raise AssertionError(f"the child ended before {marker}: {proc.stderr.read()}")
+
+
+def test_ctrl_c_twice_on_the_command_line(tmp_path):
+    """Real SIGINTs to a real `uvms run`: exit 130, the trajectory so far on disk, incomplete.
+
+    The first arrives while the run is held at 25 %, the second while it is saving the
+    trajectory (both points reported by the child, never guessed from the clock)."""
+    out = tmp_path / "run"
+    proc = _held_run(out, 0.25)
+    try:
+        _until(proc, "HOLD")
+        proc.send_signal(signal.SIGINT)  # interrupts the held run
+        _until(proc, "SAVING")
+        proc.send_signal(signal.SIGINT)  # the second Ctrl-C, while the save is shielded
+        proc.stdin.write("\n")
+        proc.stdin.flush()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
     assert "saving partial results… (Ctrl-C again to abort)" in err and "Traceback" not in err
     assert _manifest(out)["status"] == "interrupted"
     with np.load(out / "trajectory.npz") as z:
@@ -303,17 +342,17 @@ def test_a_failed_run_says_it_is_not_a_result(tmp_path, capsys):
 
 def test_sigterm_ends_a_run_like_ctrl_c(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "uvms.cli", "run", "pool-experiment", "--out", str(out),
-         "--no-figures"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    for line in proc.stderr:
-        if "   0% " in line:
-            proc.send_signal(signal.SIGTERM)
-            break
-    err = proc.stderr.read()
-    assert proc.wait(timeout=120) == 130, err
+    proc = _held_run(out, 0.0)  # held at its first progress call
+    try:
+        _until(proc, "HOLD")
+        proc.send_signal(signal.SIGTERM)
+        _until(proc, "SAVING")
+        proc.stdin.write("\n")
+        proc.stdin.flush()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
     assert "Traceback" not in err
     m = _manifest(out)
     assert m["status"] == "interrupted" and "interrupted at t = " in m["message"]

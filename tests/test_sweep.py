@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -305,31 +304,44 @@ def test_stopped_sweep_resumes_to_the_full_table(tmp_path):
     _same(rows, _table(tmp_path / "ref" / "results.parquet"))
 
 
+#: `uvms sweep` writing the table after every run and stopping, to wait for the test, once
+#: the table holds two rows (so the test kills it at a known point, not after a delay)
+HELD_SWEEP = """
+import sys
+import uvms.sweep.engine as e
+import uvms.sweep.table as t
+e.run_sweep.__kwdefaults__["flush_s"] = 0.0
+real = t.write_table
+def write_table(path, rows, meta):
+    real(path, rows, meta)
+    if len(rows) == 2:
+        print("TWO ROWS", flush=True)
+        sys.stdin.readline()
+t.write_table = write_table
+from uvms.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
 def test_killed_sweep_process_resumes_without_duplicates(tmp_path):
     body = NOISY.replace("samples = 2", "samples = 6").replace(
         '"simulation.duration" = 0.3', '"simulation.duration" = 4.0'
     )
     f = spec_file(tmp_path, body)
     out = tmp_path / "o"
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    p = subprocess.Popen([sys.executable, "-m", "uvms.cli", "sweep", str(f), "--out", str(out),
-                          "--workers", "1", "--quiet", "--no-figures"], env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    p = subprocess.Popen([sys.executable, "-c", HELD_SWEEP, "sweep", str(f), "--out", str(out),
+                          "--workers", "1", "--quiet", "--no-figures"],
+                         stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, text=True,
                          start_new_session=True)  # fmt: skip
     table = out / "results.parquet"
-    t0 = time.time()
     try:
-        while time.time() - t0 < 120:
-            if table.exists() and 2 <= pq.read_metadata(table).num_rows < 24:
-                break
-            if p.poll() is not None:
-                break
-            time.sleep(0.05)
+        assert p.stdout.readline().strip() == "TWO ROWS"
     finally:
         os.killpg(p.pid, signal.SIGKILL)  # the whole group: the cluster's worker too
         p.wait()
     kept = pq.read_metadata(table).num_rows
-    assert 2 <= kept < 24, kept
+    assert kept == 2, kept
     assert main(["sweep", str(f), "--out", str(out), "--workers", "1", "--quiet",
                  "--no-figures"]) == 0  # fmt: skip
     rows = _table(table)

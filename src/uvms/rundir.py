@@ -206,6 +206,7 @@ class RunDir:
         self.path = Path(path)
         self.overwrite = bool(overwrite)
         self.meta = dict(meta or {})
+        self.meta.setdefault("kind", "run")  # every manifest names the verb that wrote it
         self.flag = flag
         self.status = "new"
         self._lock_fh = None
