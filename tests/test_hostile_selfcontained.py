@@ -56,3 +56,38 @@ def test_a_changed_copy_of_the_model_is_refused_on_read(tmp_path, capsys):
     capsys.readouterr()
     assert main(["report", str(out), "--out", str(tmp_path / "r.html")]) == 2
     assert "alpha5.urdf" in capsys.readouterr().err
+
+
+def _names_in(html_text):
+    import re
+
+    return [json.loads(f'"{m}"') for m in re.findall(r'"name":"((?:[^"\\]|\\.)*)"', html_text)]
+
+
+def test_names_in_report_legends_and_hover_are_text_not_html(tmp_path, capsys):
+    proj = _project(tmp_path)
+    evil = '<a href="https://evil.example/login">CLICKME</a>'
+    text = (proj / "m.toml").read_text()
+    first = text.index("[[thrusters]]")
+    name_at = text.index('name = "', first)
+    end = text.index('"', name_at + 8)
+    (proj / "m.toml").write_text(text[:name_at] + f"name = '{evil}'" + text[end + 1 :])
+    out = tmp_path / "run"
+    assert main(["run", str(proj / "s.toml"), "--out", str(out), *SHORT]) in (0, 1)
+    assert main(["report", str(out)]) == 0
+    names = _names_in((out / "report.html").read_text())
+    assert any("CLICKME" in n for n in names)  # the thruster is in a legend ...
+    assert not any("<a " in n for n in names)  # ... as text: Plotly shows &lt;a as <a
+    assert any("&lt;a href" in n for n in names)
+
+
+def test_gains_that_saturate_from_the_first_step_warn_naming_the_dofs(tmp_path, capsys):
+    kp = "controller.K_P=[" + ", ".join(["1e300"] * 10) + "]"
+    assert main(["run", "bluerov2-alpha5", "--out", str(tmp_path / "a"), *SHORT,
+                 "--set", kp]) in (0, 1)  # fmt: skip
+    err = capsys.readouterr().err
+    assert "saturate the actuators from the first step" in err and "axis_d (" in err
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert any("saturate" in w for w in m["warnings"])
+    assert main(["run", "bluerov2-alpha5", "--out", str(tmp_path / "b"), *SHORT]) in (0, 1)
+    assert "saturate" not in capsys.readouterr().err  # the shipped gains do not

@@ -295,6 +295,7 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
         metrics = _no_metrics(setup, result, steady)
     else:
         metrics = metrics_dict(setup, result, steady)
+    warn_msgs.extend(saturation_warnings(setup, result))
     metrics["warnings"] = warn_msgs
     metrics["output_every"] = result.every
     metrics["logged_rows"] = result.rows
@@ -322,6 +323,40 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
         status = "complete" if result.success else "failed"
     rd.finish(status, result.message)
     return RunOutput(out, result, metrics, warn_msgs)
+
+
+#: a first command this many times the actuator limit saturates it beyond doubt
+SATURATION_FACTOR = 10.0
+
+
+def saturation_warnings(setup, result) -> list[str]:
+    """Warn when the controller's first command exceeds the actuator limits on controlled
+    DOFs by :data:`SATURATION_FACTOR` or more: gains so large (K_P = 1e300) that every
+    step is clipped at the limits, so the run says nothing about the law. Uses the model's
+    generalized limits (thruster wrench per axis, joint torque limits); none without them.
+    """
+    lims = getattr(setup.plant, "generalized_limits", lambda: None)()
+    if lims is None or result.rows == 0 or result.steps == 0:
+        return []
+    lo, hi = (np.asarray(x, float) for x in lims)
+    cmd = np.asarray(result.tau_cmd[0], float)
+    ctrl = getattr(setup.controller, "controlled", None)
+    on = np.ones(cmd.size, bool) if ctrl is None else np.asarray(ctrl, bool)
+    names = list(result.dof_names)
+    bad = []
+    with np.errstate(all="ignore"):
+        for i in np.flatnonzero(on):
+            lim = hi[i] if cmd[i] > 0 else -lo[i]
+            if not np.isfinite(cmd[i]) or (np.isfinite(lim) and lim > 0
+                                           and abs(cmd[i]) >= SATURATION_FACTOR * lim):  # fmt: skip
+                bad.append(f"{names[i]} ({cmd[i]:.3g} against a limit of {lim:.3g})")
+    if not bad:
+        return []
+    return [
+        f"the first command exceeds the actuator limits {SATURATION_FACTOR:g} times or more on "
+        f"{', '.join(bad)}: the gains saturate the actuators from the first step, so the run "
+        "shows the limits, not the control law; lower the gains (controller.K_P, K_D)"
+    ]
 
 
 def _no_metrics(setup, result, steady_from: float) -> dict:

@@ -62,9 +62,41 @@ _QUIET_INTERRUPTS = (
 )
 
 
+def _escaped(v):
+    """``v`` with HTML special characters escaped (strings, and tuples/lists of them)."""
+    if isinstance(v, str):
+        return html.escape(v, quote=False)
+    if isinstance(v, list | tuple) and v and all(isinstance(x, str) for x in v):
+        return [html.escape(x, quote=False) for x in v]
+    return v
+
+
+def escape_labels(fig):
+    """Escape every label Plotly renders as (its subset of) HTML: trace names (legend and
+    hover), hover text, titles, axis titles and annotations, in the figure and its frames.
+    A DOF, thruster or key name like ``<a href=...>`` then shows as text, never as a link.
+    """
+    traces = list(fig.data) + [t for fr in (fig.frames or ()) for t in fr.data]
+    for tr in traces:
+        for attr in ("name", "text", "hovertext", "legendgroup"):
+            if attr in tr and tr[attr] is not None:
+                tr[attr] = _escaped(tr[attr])
+    lay = fig.layout
+    if lay.title and lay.title.text:
+        lay.title.text = _escaped(lay.title.text)
+    for key in list(lay.to_plotly_json()):
+        if key.startswith(("xaxis", "yaxis")) and lay[key].title and lay[key].title.text:
+            lay[key].title.text = _escaped(lay[key].title.text)
+    for ann in lay.annotations or ():
+        if ann.text:
+            ann.text = _escaped(ann.text)
+    return fig
+
+
 def _fig_html(fig, div_id: str) -> str:
     import plotly.io as pio
 
+    escape_labels(fig)
     return pio.to_html(
         fig,
         include_plotlyjs=False,
