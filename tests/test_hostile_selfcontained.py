@@ -72,6 +72,10 @@ def test_names_in_report_legends_and_hover_are_text_not_html(tmp_path, capsys):
     name_at = text.index('name = "', first)
     end = text.index('"', name_at + 8)
     (proj / "m.toml").write_text(text[:name_at] + f"name = '{evil}'" + text[end + 1 :])
+    s_toml = proj / "s.toml"  # an absolute model path: this test is about the names only
+    s_toml.write_text(
+        s_toml.read_text().replace('model = "m.toml"', f'model = "{proj / "m.toml"}"')
+    )
     out = tmp_path / "run"
     assert main(["run", str(proj / "s.toml"), "--out", str(out), *SHORT]) in (0, 1)
     assert main(["report", str(out)]) == 0
