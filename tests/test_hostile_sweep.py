@@ -271,3 +271,19 @@ def test_a_worker_warning_is_a_row_warning_not_a_source_line(tmp_path, capfd):
                  "--workers", "1"]) == 0  # fmt: skip
     err = capfd.readouterr().err
     assert "UserWarning" not in err and ".py:" not in err, err
+
+
+def test_a_changed_results_parquet_is_refused_on_resume(swept, tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    f, out = _copy_sweep(swept, tmp_path)
+    p = out / "results.parquet"
+    t = pq.read_table(p)
+    pq.write_table(t.slice(0, 1), p)  # a valid table, one row short: changed by hand
+    assert main(["sweep", str(f), "--out", str(out), "--quiet", "--no-figures"]) == 2
+    err = _err(capsys)
+    assert "results.parquet" in err and "sha256" in err and "--no-verify" in err
+    args = ["sweep", str(f), "--out", str(out), "--quiet", "--no-figures", "--no-verify"]
+    assert main(args) == 0
+    assert "warning: --no-verify" in _err(capsys)
+    assert pq.read_metadata(p).num_rows == 2

@@ -50,6 +50,11 @@ def register(subparsers) -> None:
         metavar="N",
         help="run a sweep of more than 10,000 runs (up to N); see docs/sweeps.md",
     )
+    sp.add_argument(
+        "--no-verify",
+        action="store_true",
+        help="resume from a results.parquet whose sha256 differs from sweep.json",
+    )
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument(
@@ -115,7 +120,8 @@ def cmd_sweep(args) -> int:
     try:
         res = run_sweep(args.spec, args.out, workers=args.workers, scheduler=args.scheduler,
                         quiet=args.quiet, figures=not args.no_figures, on_plan=on_plan,
-                        max_runs=args.max_runs, warn=_warn)  # fmt: skip
+                        max_runs=args.max_runs, warn=_warn,
+                        verify=not args.no_verify)  # fmt: skip
     except KeyboardInterrupt:
         print("uvms: sweep interrupted; finished runs are in the table, rerun the same command "
               "to resume", file=sys.stderr)  # fmt: skip

@@ -227,14 +227,16 @@ class SweepOutcome:
     figures: list[Path] = field(default_factory=list)
 
 
-def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
-    """Rows already in DIR for this sweep; refuse a different sweep."""
+def _check_dir(out: Path, plan: SweepPlan, spec_text: str, verify: bool = True) -> list[dict]:
+    """Rows already in DIR for this sweep; refuse a different sweep, and (``verify``) a
+    results.parquet whose sha256 differs from the one the sweep recorded in sweep.json."""
     from ..io import atomic_write_json, atomic_write_text
     from .table import read_rows
 
     meta = out / "sweep.json"
     fp = plan.fingerprint()
     _refuse_foreign(out)
+    old: dict = {}
     if meta.exists():
         try:
             old = json.loads(meta.read_text(encoding="utf-8"))
@@ -252,15 +254,25 @@ def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
                 f"{out} has a results.parquet but no sweep.json: not a sweep directory this "
                 "version can resume; give a new --out DIR or delete it"
             )
+    path = out / "results.parquet"
+    if verify and path.exists() and old.get("results_sha256"):
+        from ..rundir import sha256
+
+        if sha256(path) != old["results_sha256"]:
+            raise SweepDirError(
+                f"{str(path)!r} differs from what the sweep wrote (its sha256 in sweep.json "
+                "does not match): it was changed or corrupted afterwards; delete it to run "
+                "every run again, or pass --no-verify to resume from it anyway"
+            )
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "sweep.toml", spec_text)
-    atomic_write_json(meta, {
+    keep = {k: old[k] for k in ("results_sha256",) if k in old and verify}
+    atomic_write_json(meta, {**keep,
         "fingerprint": fp, "scenario": plan.spec.scenario, "base": plan.base_source,
         "runs": len(plan.runs), "varied": plan.varied, "grid": plan.grid_keys,
         "random": plan.random_keys, "controllers": plan.spec.controllers,
         "keep": plan.spec.keep, "metrics": plan.spec.metrics,
     })  # fmt: skip
-    path = out / "results.parquet"
     if not path.exists():
         return []
     ids = {r.run_id for r in plan.runs}
@@ -335,6 +347,23 @@ def cap_workers(requested: int | None, base: dict, n_runs: int, warn) -> int:
     return max(1, min(n, n_runs))
 
 
+def _write_results(out: Path, rows: list[dict], meta: dict) -> None:
+    """Write results.parquet, then record its sha256 in sweep.json (checked on resume)."""
+    from ..io import atomic_write_json
+    from ..rundir import sha256
+    from .table import write_table
+
+    path = out / "results.parquet"
+    write_table(path, rows, meta)
+    info = out / "sweep.json"
+    try:
+        data = json.loads(info.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return
+    data["results_sha256"] = sha256(path)
+    atomic_write_json(info, data)
+
+
 class _Progress:
     """tqdm bar on stderr with completed / failed counts and the ETA."""
 
@@ -381,6 +410,7 @@ def run_sweep(
     threads: int = 1,
     max_runs: int | None = None,
     warn: Callable[[str], None] | None = None,
+    verify: bool = True,
 ) -> SweepOutcome:
     """Expand a sweep file, run what DIR does not hold yet, write the table and figures.
 
@@ -401,7 +431,9 @@ def run_sweep(
     _refuse_foreign(out)
     lock = _lock(out)
     try:
-        rows = _check_dir(out, plan, read_input_text(spec_path, "sweep file"))
+        if not verify and warn is not None:
+            warn(f"--no-verify: {out}/results.parquet is not checked against sweep.json")
+        rows = _check_dir(out, plan, read_input_text(spec_path, "sweep file"), verify)
         done = {r["run_id"] for r in rows}
         todo = [r for r in plan.runs if r.run_id not in done]
         if client is None and scheduler is None and not in_process and todo:
@@ -437,7 +469,7 @@ def _run_plan(
     batch,
     threads,
 ) -> SweepOutcome:
-    from .table import row_for, write_table
+    from .table import row_for
 
     meta = {"uvms_sweep": plan.fingerprint()}
     t0 = time.perf_counter()
@@ -457,7 +489,7 @@ def _run_plan(
             progress.close()  # before the cluster shuts down
         now = time.perf_counter()
         if now - state["last"] >= flush_s:
-            write_table(path, rows, meta)
+            _write_results(out, rows, meta)
             state["last"], state["dirty"] = now, False
         if stop_after is not None and state["new"] >= stop_after:
             raise KeyboardInterrupt
@@ -470,7 +502,7 @@ def _run_plan(
     finally:
         progress.close()
         if state["dirty"] or not path.exists():
-            write_table(path, rows, meta)
+            _write_results(out, rows, meta)
     counts: dict[str, int] = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
