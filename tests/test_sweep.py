@@ -312,8 +312,8 @@ import uvms.sweep.engine as e
 import uvms.sweep.table as t
 e.run_sweep.__kwdefaults__["flush_s"] = 0.0
 real = t.write_table
-def write_table(path, rows, meta):
-    real(path, rows, meta)
+def write_table(path, rows, meta, **kw):
+    real(path, rows, meta, **kw)
     if len(rows) == 2:
         print("TWO ROWS", flush=True)
         sys.stdin.readline()

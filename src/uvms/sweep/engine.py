@@ -258,7 +258,8 @@ def _check_dir(out: Path, plan: SweepPlan, spec_text: str, verify: bool = True) 
     if verify and path.exists() and old.get("results_sha256"):
         from ..rundir import sha256
 
-        if sha256(path) != old["results_sha256"]:
+        known = old["results_sha256"]
+        if sha256(path) not in ([known] if isinstance(known, str) else known):
             raise SweepDirError(
                 f"{str(path)!r} differs from what the sweep wrote (its sha256 in sweep.json "
                 "does not match): it was changed or corrupted afterwards; delete it to run "
@@ -348,20 +349,27 @@ def cap_workers(requested: int | None, base: dict, n_runs: int, warn) -> int:
 
 
 def _write_results(out: Path, rows: list[dict], meta: dict) -> None:
-    """Write results.parquet, then record its sha256 in sweep.json (checked on resume)."""
+    """Write results.parquet, recording its sha256 in sweep.json (checked on resume).
+
+    The new sha256 is recorded before the new table replaces the old one, and the
+    previous one is kept, so a sweep killed between the two writes still resumes."""
     from ..io import atomic_write_json
     from ..rundir import sha256
     from .table import write_table
 
-    path = out / "results.parquet"
-    write_table(path, rows, meta)
     info = out / "sweep.json"
-    try:
-        data = json.loads(info.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return
-    data["results_sha256"] = sha256(path)
-    atomic_write_json(info, data)
+
+    def record(tmp) -> None:
+        try:
+            data = json.loads(info.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            return
+        old = data.get("results_sha256") or []
+        old = [old] if isinstance(old, str) else list(old)
+        data["results_sha256"] = old[-1:] + [sha256(Path(tmp))]
+        atomic_write_json(info, data)
+
+    write_table(out / "results.parquet", rows, meta, before_replace=record)
 
 
 class _Progress:

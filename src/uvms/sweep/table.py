@@ -126,8 +126,12 @@ def _column(values: list):
     return pa.array([None if v is None else str(v) for v in values], type=pa.string())
 
 
-def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = None) -> None:
-    """Write ``rows`` (sorted by run index) to ``path`` atomically, as Parquet."""
+def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = None,
+                before_replace=None) -> None:  # fmt: skip
+    """Write ``rows`` (sorted by run index) to ``path`` atomically, as Parquet.
+
+    ``before_replace(tmp)`` is called with the complete temporary file just before it
+    is renamed to ``path`` (the sweep records its sha256 there)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -151,6 +155,8 @@ def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = 
     tmp = _tmp_in(path, ".parquet")
     try:
         pq.write_table(table, tmp)
+        if before_replace is not None:
+            before_replace(tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
