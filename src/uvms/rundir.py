@@ -458,7 +458,8 @@ def check_target(run_dir, target, *, overwrite: bool, flag: str = "--out") -> No
     """Refuse to write ``target`` over a run's own file, or over any file unless ``overwrite``.
 
     A run's own files are its manifest, its lock and every file the manifest lists;
-    no flag writes over them. Any other existing file needs ``overwrite``.
+    no flag writes over them (a missing one, e.g. the Parquet trajectory of an older
+    run, may be written again). Any other existing file needs ``overwrite``.
     """
     d, t = Path(run_dir).resolve(), Path(target)
     if t.is_symlink():
@@ -467,7 +468,7 @@ def check_target(run_dir, target, *, overwrite: bool, flag: str = "--out") -> No
     own = {MANIFEST, LOCK} | {e["name"] for e in data.get("files", [])}
     rt = t.resolve()
     for name in sorted(own):
-        if rt == (d / name).resolve():
+        if rt == (d / name).resolve() and t.exists():  # a missing one may be restored
             raise RunDirError(
                 f"{flag} {str(target)!r} is the run's own {name} (listed in its {MANIFEST}); "
                 "uvms never writes over a run's results: choose another file name"
