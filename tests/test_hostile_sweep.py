@@ -8,7 +8,7 @@ import textwrap
 import pytest
 
 from uvms.cli import main
-from uvms.sweep.spec import SpecError, expand, load_spec
+from uvms.studies.sweep.spec import SpecError, expand, load_spec
 
 SHORT = """
 [set]
@@ -70,8 +70,8 @@ def test_max_runs_moves_the_limit(tmp_path):
 
 def test_workers_are_capped_at_what_fits_in_memory(tmp_path, capsys, monkeypatch):
     import uvms.sim.simulator as sim
-    from uvms.sweep.engine import WORKER_BYTES, cap_workers
-    from uvms.sweep.spec import expand, load_spec
+    from uvms.studies.sweep.engine import WORKER_BYTES, cap_workers
+    from uvms.studies.sweep.spec import expand, load_spec
 
     f = spec_file(tmp_path, 'scenario = "paper-sim"\n' + SHORT)
     spec, here = load_spec(f)
@@ -135,7 +135,7 @@ def swept(tmp_path_factory):
     d = tmp_path_factory.mktemp("sweep")
     f = spec_file(d, 'scenario = "paper-sim"\n[grid]\n"controller.K_P[0]" = [0.3, 0.4]\n'
                   + SHORT)  # fmt: skip
-    from uvms.sweep.engine import run_sweep
+    from uvms.studies.sweep.engine import run_sweep
 
     run_sweep(f, d / "o", in_process=True, quiet=True, figures=False)
     return f, d / "o"
@@ -195,7 +195,7 @@ def test_a_sweep_into_a_folder_that_is_not_a_sweep_is_refused(tmp_path, capsys, 
 
 HOLD = """
 import sys
-import uvms.sweep.engine as e
+import uvms.studies.sweep.engine as e
 real = e._check_dir
 def held(*a, **k):
     rows = real(*a, **k)
@@ -230,7 +230,7 @@ def test_a_second_sweep_into_a_running_sweeps_folder_is_refused(tmp_path, capsys
 
 STOP_AFTER_FIRST = """
 import sys
-import uvms.sweep.engine as e
+import uvms.studies.sweep.engine as e
 real = e._Progress.update
 def update(self, status):
     real(self, status)

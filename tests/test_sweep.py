@@ -13,8 +13,8 @@ import pytest
 
 from uvms.cli import main
 from uvms.scenarios.loader import set_key, validate
-from uvms.sweep.engine import run_sweep
-from uvms.sweep.spec import SpecError, expand, load_spec, parse_spec
+from uvms.studies.sweep.engine import run_sweep
+from uvms.studies.sweep.spec import SpecError, expand, load_spec, parse_spec
 
 SHORT = """
 [set]
@@ -308,8 +308,8 @@ def test_stopped_sweep_resumes_to_the_full_table(tmp_path):
 #: the table holds two rows (so the test kills it at a known point, not after a delay)
 HELD_SWEEP = """
 import sys
-import uvms.sweep.engine as e
-import uvms.sweep.table as t
+import uvms.studies.sweep.engine as e
+import uvms.studies.sweep.table as t
 e.run_sweep.__kwdefaults__["flush_s"] = 0.0
 real = t.write_table
 def write_table(path, rows, meta, **kw):

@@ -1,1 +1,0 @@
-"""Extra CLI subcommands: each module here defines ``register(subparsers)``."""

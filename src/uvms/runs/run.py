@@ -1,0 +1,421 @@
+"""Run a scenario into a run directory: metrics, trajectory, figures, manifest.
+
+The directory is a :class:`uvms.runs.rundir.RunDir`: refused if not empty (unless
+``overwrite``), locked while the run writes, and its ``manifest.json`` goes
+from ``running`` to ``complete``, ``failed`` or ``interrupted`` with every
+file's size and sha256, whatever exception ends the run. Every file is
+written to a temporary name and renamed, so a crash never leaves a
+half-written file that looks complete. After a Ctrl-C the trajectory
+computed so far is saved first (a second Ctrl-C cannot interrupt that),
+marked incomplete.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import platform
+import threading
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..analysis.metrics import end_effector_error, tracking_metrics, window_text
+from ..analysis.paper_tables import format_tables, tables
+from ..errors import ResourceError
+from ..io import atomic_savez, atomic_write_json, atomic_write_text, git_revision
+from ..scenarios.loader import build, load_scenario_text, run_setup
+from ..sim.simulator import available_memory, format_bytes, memory_estimate
+from .rundir import RunDir, default_dir, deferred_sigint
+from .trajectory import column_specs, meta_json, trajectory_arrays, trajectory_meta, write_parquet
+
+
+@dataclass(frozen=True)
+class RunOutput:
+    out_dir: Path
+    result: object
+    metrics: dict
+    warnings: list[str]
+
+
+def default_out_dir(name: str) -> Path:
+    return default_dir(name)
+
+
+def _manifest_meta(text: str, scenario, extra: dict) -> dict:
+    data = {
+        "kind": "run",
+        "scenario_name": scenario.name,
+        "scenario_toml": text,
+        "uvms_version": __version__,
+        "git_revision": git_revision(),
+        "python": platform.python_version(),
+        "started": _dt.datetime.now().isoformat(timespec="seconds"),
+        "seeds": {"simulation": scenario.simulation.seed},
+    }
+    data.update(extra)
+    return data
+
+
+def check_memory(setup) -> int:
+    """Bytes the run will need; raise :class:`ResourceError` if the machine lacks them.
+
+    The message names the size, the available memory and the scenario key
+    that reduces it (``output.every``), or ``simulation.duration`` where the
+    per-step arrays alone do not fit.
+    """
+    sc = setup.scenario
+    T = float(setup.controller.T)
+    n_steps = int(round(sc.simulation.duration / T))
+    width = sum(getattr(setup.actuation, "channels", {}).values()) if setup.actuation else 0
+    every = sc.output.every
+
+    def need(e):
+        return memory_estimate(n_steps, setup.plant.dof, sc.simulation.substeps, width, e)
+
+    have = available_memory()
+    if have is None or need(every) <= have:
+        return need(every)
+    size = (
+        f"this run needs about {format_bytes(need(every))} of memory ({n_steps:,} control steps "
+        f"of T = {T:g} s, logging every {every}) but the machine has "
+        f"{format_bytes(have)} available"
+    )
+    fits = [e for e in (10, 100, 1000, 10_000, 100_000) if e > every and need(e) <= 0.8 * have]
+    if fits:
+        raise ResourceError(
+            f"{size}; log fewer steps with output.every (e.g. --set output.every={fits[0]}; "
+            "metrics still use every step) or shorten simulation.duration"
+        )
+    raise ResourceError(
+        f"{size}, and even logging few steps (output.every) leaves too much per step; "
+        "shorten simulation.duration or lengthen controller.T"
+    )
+
+
+def _warm_up(setup, say: Callable[[str], None]) -> None:
+    """Compile every kernel (numba caches them on disk after the first run), so that
+    ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
+    second; if it takes over 2 s, they are being compiled, and the user is told."""
+    timer = threading.Timer(2.0, say, ["compiling kernels (first run only, about 10 s)"])
+    timer.daemon = True
+    timer.start()
+    try:
+        warm = run_setup(setup, duration=2 * setup.controller.T)
+    finally:
+        timer.cancel()
+    if warm.info.get("interrupted"):
+        raise KeyboardInterrupt
+
+
+def metrics_dict(setup, result, steady_from: float) -> dict:
+    """The ``metrics.json`` content for a run."""
+    tm = tracking_metrics(setup.plant, result.full_rate(), steady_from)
+    ctrl = getattr(setup.controller, "controlled", None)
+    return {
+        "scenario": setup.scenario.name,
+        "dof_names": list(result.dof_names),
+        "units": ["m" if u == "m" else "rad" for u in result.dof_units],
+        "rms": tm.rms.tolist(),
+        "max": tm.max.tolist(),
+        "ee_rms_m": tm.ee_rms_m,
+        "ee_max_m": tm.ee_max_m,
+        "ee_axis_rms_m": tm.ee_axis_rms.tolist(),
+        "ee_axis_max_m": tm.ee_axis_max.tolist(),
+        "steady_from_s": tm.steady_from_s,
+        "window_end_s": tm.window_end_s,
+        "window_samples": tm.samples,
+        "ee_window_samples": tm.ee_samples,
+        "steady_from_requested_s": tm.requested_from_s,
+        "window": window_text(tm, result.steps),
+        "controlled": None if ctrl is None else [bool(c) for c in ctrl],
+        "steps": result.steps,
+        "T_s": result.T,
+        "sim_wall_s": result.wall_s,
+        "steps_per_s": result.steps / result.wall_s if result.wall_s > 0 else None,
+        "success": bool(result.success),
+        "message": result.message,
+        "seed": result.seed,
+        "info": result.info,
+    }
+
+
+def fault_report(setup, result) -> dict:
+    """Figures of the runtime faults a scenario injects (empty when it injects none)."""
+    out: dict = {}
+    lines = []
+    sc = setup.scenario
+    deficit = result.channels.get("wrench_deficit")
+    fail = getattr(sc.actuation, "failure", None)
+    if deficit is not None and fail is not None and result.steps:
+        m = result.t >= fail.at
+        d = deficit[m] if np.any(m) else deficit[:0]
+        rms = np.sqrt(np.mean(d**2, axis=0)) if d.size else np.zeros(4)
+        mx = np.abs(d).max(axis=0) if d.size else np.zeros(4)
+        out["wrench_deficit"] = {
+            "components": ["X [N]", "Y [N]", "Z [N]", "N [N m]"],
+            "from_s": fail.at,
+            "failed_thruster": fail.thruster,
+            "rms": rms.tolist(),
+            "max": mx.tolist(),
+        }
+        lines.append(
+            f"thruster index {fail.thruster} (T{fail.thruster + 1}) failed at {fail.at:g} s; "
+            "wrench the other thrusters could not achieve (X, Y, Z [N], N [N m]): RMS "
+            + ", ".join(f"{v:.3g}" for v in rms)
+            + "; max "
+            + ", ".join(f"{v:.3g}" for v in mx)
+        )
+    drops = int(result.info.get("dropouts", 0))
+    if sc.sensing.kind != "perfect" and sc.sensing.dropout_rate > 0:
+        out["dropouts"] = drops
+        lines.append(
+            f"sensor dropouts: {drops} missing samples, each replaced by the last valid one"
+        )
+    if sc.simulation.period_jitter > 0 and result.steps > 1:
+        periods = np.diff(result.full_rate().t)
+        out["period_jitter"] = {
+            "fraction": sc.simulation.period_jitter,
+            "period_min_s": float(periods.min()),
+            "period_max_s": float(periods.max()),
+            "period_std_s": float(periods.std()),
+        }
+        lines.append(
+            f"control period jitter ±{100 * sc.simulation.period_jitter:g} %: periods "
+            f"{periods.min() * 1e3:.4g}..{periods.max() * 1e3:.4g} ms "
+            f"(nominal {result.T * 1e3:g} ms)"
+        )
+    if lines:
+        out["fault_lines"] = lines
+    return out
+
+
+def run_scenario(
+    name_or_path: str | Path,
+    out_dir: str | Path | None = None,
+    overrides: list[str] | None = None,
+    **options,
+) -> RunOutput:
+    """Load a built-in scenario or a TOML file, then :func:`run_loaded`. Returns what was written.
+
+    ``overrides``: ``"key=value"`` strings as for ``uvms run --set``; ``options`` as
+    for :func:`run_loaded`. Raises :class:`uvms.errors.ConfigError` (or a subclass)
+    for any bad input, before the directory is created.
+    """
+    text, data, scenario = load_scenario_text(str(name_or_path), overrides)
+    return run_loaded(text, data, scenario, out_dir, overrides, **options)
+
+
+def run_loaded(
+    text: str,
+    data: dict,
+    scenario,
+    out_dir: str | Path | None = None,
+    overrides: list[str] | None = None,
+    *,
+    strict: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    figures: bool = True,
+    overwrite: bool = False,
+    notify: Callable[[str], None] | None = None,
+) -> RunOutput:
+    """Build, simulate and write one loaded scenario into a run directory.
+
+    ``text``: the scenario file as given (written as ``scenario.toml``, headed by
+    the ``overrides``); ``data``: the resolved dict (the manifest's
+    ``scenario_resolved``); ``scenario``: the validated :class:`Scenario`.
+    ``overwrite`` clears a non-empty run directory (else it is refused);
+    ``notify(text)`` receives status lines for the user (kernel compilation,
+    saving after a Ctrl-C).
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        setup = build(scenario, strict=strict)
+    warn_msgs = [str(w.message) for w in caught]
+    check_memory(setup)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(scenario.name)
+    as_run = text if not overrides else _dump_overrides(text, overrides)
+    resolved = {"overrides": list(overrides or []), "scenario_resolved": data}
+    rd = RunDir(out, overwrite=overwrite, meta=_manifest_meta(as_run, scenario, resolved))
+    with rd:
+        atomic_write_text(out / "scenario.toml", as_run)
+        copy_model(setup.plant, rd)
+        return _run_and_write(setup, rd, warn_msgs, progress, figures, notify)
+
+
+#: the run directory's folder for the copy of a custom model (model file, URDF, meshes)
+MODEL_DIR = "model"
+
+
+def copy_model(plant, rd: RunDir) -> str | None:
+    """Copy a custom model's files into ``RUN/model/`` (listed and hashed in the manifest
+    like every file), so the run directory is self-contained: ``uvms report``,
+    ``animate`` and replays load the copies, never the originals, which may change.
+    Records ``model_copy`` (the copied model file) and ``model_source`` in the manifest."""
+    from ..io import atomic_write_with
+    from ..model.files import bundle
+
+    files = bundle(plant)
+    if not files:
+        return None
+    for name, data in files:
+        p = rd.path / MODEL_DIR / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_with(p, lambda tmp, data=data: Path(tmp).write_bytes(data))
+    copy = f"{MODEL_DIR}/{files[0][0]}"
+    rd.update(model_copy=copy, model_source=str(Path(plant._source).resolve()))
+    return copy
+
+
+def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> RunOutput:
+    scenario, out = setup.scenario, rd.path
+    say = notify or (lambda text: None)
+    _warm_up(setup, say)
+    result = run_setup(setup, progress=progress, log_every=scenario.output.every)
+    if result.info.get("interrupted"):
+        say("saving partial results… (Ctrl-C again to abort)")
+    rd.update(message=result.message, steps=result.steps)
+    # the trajectory first, and shielded: a second Ctrl-C cannot lose it
+    with deferred_sigint():
+        arrays = trajectory_arrays(setup, result)
+        meta = trajectory_meta(setup, result)
+        arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
+        atomic_savez(out / "trajectory.npz", **arrays)
+    write_parquet(out / "trajectory.parquet", arrays, meta)
+    steady = scenario.analysis.steady_from
+    if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure
+        metrics = _no_metrics(setup, result, steady)
+    else:
+        metrics = metrics_dict(setup, result, steady)
+    warn_msgs.extend(saturation_warnings(setup, result))
+    metrics["warnings"] = warn_msgs
+    metrics["output_every"] = result.every
+    metrics["logged_rows"] = result.rows
+    metrics.update(fault_report(setup, result))
+    if scenario.analysis.paper_tables and result.steps > 0:
+        ctrl = getattr(setup.controller, "controlled", None)
+        unmeasured = None if ctrl is None else ~np.asarray(ctrl, bool)
+        full = result.full_rate()
+        t2, t3 = tables(tracking_metrics(setup.plant, full, steady, unmeasured=unmeasured))
+        metrics["table2"], metrics["table3"] = t2, t3
+        metrics["table3_note"] = (
+            "e_p from the controlled DOFs with x, y at their reference, as the pool "
+            "experiment could measure it; ee_rms_m/ee_max_m include the vehicle's x, y drift"
+        )
+        metrics["printed_tables"] = [format_tables(t2, t3)]
+    atomic_write_json(out / "metrics.json", metrics)
+    if figures and result.rows > 1:
+        _figures(setup, result, out, steady)
+    if result.info.get("interrupted"):
+        status = "interrupted"
+    else:
+        status = "complete" if result.success else "failed"
+    rd.finish(status, result.message)
+    return RunOutput(out, result, metrics, warn_msgs)
+
+
+#: a first command this many times the actuator limit saturates it beyond doubt
+SATURATION_FACTOR = 10.0
+
+
+def saturation_warnings(setup, result) -> list[str]:
+    """Warn when the controller's first command exceeds the actuator limits on controlled
+    DOFs by :data:`SATURATION_FACTOR` or more: gains so large (K_P = 1e300) that every
+    step is clipped at the limits, so the run says nothing about the law. Uses the model's
+    generalized limits (thruster wrench per axis, joint torque limits); none without them.
+    """
+    lims = getattr(setup.plant, "generalized_limits", lambda: None)()
+    if lims is None or result.rows == 0 or result.steps == 0:
+        return []
+    lo, hi = (np.asarray(x, float) for x in lims)
+    cmd = np.asarray(result.tau_cmd[0], float)
+    ctrl = getattr(setup.controller, "controlled", None)
+    on = np.ones(cmd.size, bool) if ctrl is None else np.asarray(ctrl, bool)
+    names = list(result.dof_names)
+    bad = []
+    with np.errstate(all="ignore"):
+        for i in np.flatnonzero(on):
+            lim = hi[i] if cmd[i] > 0 else -lo[i]
+            if not np.isfinite(cmd[i]) or (np.isfinite(lim) and lim > 0
+                                           and abs(cmd[i]) >= SATURATION_FACTOR * lim):  # fmt: skip
+                bad.append(f"{names[i]} ({cmd[i]:.3g} against a limit of {lim:.3g})")
+    if not bad:
+        return []
+    return [
+        f"the first command exceeds the actuator limits {SATURATION_FACTOR:g} times or more on "
+        f"{', '.join(bad)}: the gains saturate the actuators from the first step, so the run "
+        "shows the limits, not the control law; lower the gains (controller.K_P, K_D)"
+    ]
+
+
+def _no_metrics(setup, result, steady_from: float) -> dict:
+    """``metrics.json`` of a run without one completed step: the keys, NaN values."""
+    n = len(result.dof_names)
+    nan = [float("nan")] * n
+    ctrl = getattr(setup.controller, "controlled", None)
+    return {
+        "scenario": setup.scenario.name, "dof_names": list(result.dof_names),
+        "units": ["m" if u == "m" else "rad" for u in result.dof_units],
+        "rms": nan, "max": nan, "ee_rms_m": float("nan"), "ee_max_m": float("nan"),
+        "ee_axis_rms_m": nan[:3], "ee_axis_max_m": nan[:3], "steady_from_s": steady_from,
+        "controlled": None if ctrl is None else [bool(c) for c in ctrl], "steps": 0,
+        "T_s": result.T, "sim_wall_s": result.wall_s, "steps_per_s": None,
+        "success": False, "message": result.message, "seed": result.seed, "info": result.info,
+    }  # fmt: skip
+
+
+def _figures(setup, result, out: Path, steady: float) -> None:
+    from ..plotting import figures as fg
+
+    title = f"{setup.scenario.name}: "
+    ctrl = getattr(setup.controller, "controlled", None)
+    dofs = None if ctrl is None or np.all(ctrl) else [
+        n for n, c in zip(result.dof_names, ctrl, strict=True) if c
+    ]  # fmt: skip
+    dist = setup.scenario.disturbance
+    band = fg.band_label(steady, None if dist.kind == "none" else dist.onset)
+    fg.tracking_figure(result, out / "tracking.png", title + "tracking", steady, dofs, band)
+    fg.errors_figure(result, out / "errors.png", title + "tracking error", steady, dofs, band)
+    if "thrust" in result.channels and "volts" not in result.channels:  # a model file's
+        act = setup.actuation
+        fg.thruster_torque_figure(
+            result, out / "effort.png", title + "thrusts and joint torques",
+            act.allocator.f_min, act.allocator.f_max, act.torque_limit,
+            result.dof_names[act.nvv:], steady_from=steady, band=band,
+        )  # fmt: skip
+    elif "thrust" in result.channels:
+        act = setup.actuation
+        fg.actuator_effort_figure(
+            result, out / "effort.png", title + "control effort",
+            thrust_limits=(float(act.allocator.f_min.min()), float(act.allocator.f_max.max())),
+            volt_limit=float(np.max(act.drives.command_limit)), steady_from=steady, band=band,
+        )  # fmt: skip
+    else:
+        fg.effort_figure(
+            result, out / "effort.png", title + "control effort", dofs, steady_from=steady,
+            band=band,
+        )  # fmt: skip
+    stride = max(1, result.rows // 4000)  # figures need fewer points than metrics
+    # with unmeasured DOFs (the pool's x, y) show the error as Table 3 counts it
+    unmeasured = None if dofs is None else ~np.asarray(ctrl, bool)
+    note = "" if unmeasured is None else " (x, y at reference, as in Table 3)"
+    t_ee, e_ee = end_effector_error(setup.plant, result, stride=stride, unmeasured=unmeasured)
+    fg.ee_error_figure(
+        t_ee, e_ee, out / "ee_error.png", title + "end-effector error" + note, steady, band
+    )
+    if setup.scenario.analysis.paper_tables:
+        sl = slice(None, None, stride)
+        pd = setup.plant.end_effector_positions(result.zeta_d[sl])
+        fg.ee_error_3d_figure(
+            t_ee, pd - e_ee, pd, out / "ee_error_3d.png", title + "end effector in 3-D" + note
+        )
+
+
+def _dump_overrides(text: str, overrides: list[str]) -> str:
+    """The file text headed by the overrides (the manifest holds the resolved values)."""
+    lines = ["# overrides applied on the command line (--set):"]
+    lines += [f"#   {o}" for o in overrides]
+    return "\n".join(lines) + "\n" + text
