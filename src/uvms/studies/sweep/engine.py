@@ -308,8 +308,9 @@ def _lock(out: Path):
     return rd
 
 
-#: bytes one local Dask worker process needs before any run: Python, numpy, numba, pinocchio,
-#: uvms's compiled kernels and distributed (measured: 6 workers took about 2 GB)
+#: bytes one local Dask worker process is counted at before any run: Python, numpy, numba,
+#: pinocchio, distributed and uvms's compiled kernels (measured: 250 MiB resident after the
+#: warm-up on paper-sim; the rest is room for a run's temporaries)
 WORKER_BYTES = 400 * 2**20
 
 
