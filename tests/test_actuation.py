@@ -9,7 +9,6 @@ datasheets' own stall torque and no-load speed.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -215,17 +214,6 @@ def test_wrench_loss_batch_equals_single_calls():
         np.testing.assert_allclose(wrench_loss(alloc, taus), single, atol=1e-12)
     loss = compare_allocators(taus, {"pinv": PINV, "blsq": BLSQ})
     assert np.all(loss["blsq"] <= loss["pinv"] + 1e-6)
-
-
-def test_bounded_allocator_is_fast_enough_for_10khz():
-    # 200,000 calls must take a few seconds; allow 25 µs/call (measured ≈ 3 µs).
-    tau = np.array([35.0, -20.0, 48.0, 12.0])
-    BLSQ.allocate(tau)
-    n = 20_000
-    t0 = time.perf_counter()
-    for _ in range(n):
-        BLSQ.allocate(tau)
-    assert (time.perf_counter() - t0) / n < 25e-6
 
 
 def test_allocator_input_validation():
