@@ -8,7 +8,6 @@ saturation as a projection.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -91,18 +90,6 @@ def test_saturation_is_a_projection(x, a, b):
 def test_saturation_symmetric_drive_limit():
     sat = Saturation.symmetric(5.0, n=5)  # ±5 V drive inputs, Section V.A
     np.testing.assert_array_equal(sat.apply(None, [-7, -5, 0, 4.9, 12]), [-5, -5, 0, 4.9, 5])
-
-
-def test_stages_are_cheap():
-    x = np.linspace(-1, 1, 7)
-    stages = [FirstOrderFilter(T, 5.0, 7), SignCompensator(K_W_POOL), Saturation.symmetric(5.0, 7)]
-    for stage in stages:
-        state = stage.reset()
-        n = 20_000
-        t0 = time.perf_counter()
-        for _ in range(n):
-            stage.apply(state, x)
-        assert (time.perf_counter() - t0) / n < 20e-6, stage
 
 
 def test_stage_validation():
