@@ -279,7 +279,10 @@ def test_a_changed_results_parquet_is_refused_on_resume(swept, tmp_path, capsys)
     f, out = _copy_sweep(swept, tmp_path)
     p = out / "results.parquet"
     t = pq.read_table(p)
-    pq.write_table(t.slice(0, 1), p)  # a valid table, one row short: changed by hand
+    # a valid table with one value changed by hand
+    col = t.column_names.index("controller.K_P[0]")
+    t = t.set_column(col, "controller.K_P[0]", [[0.3, 0.45]])
+    pq.write_table(t, p)
     assert main(["sweep", str(f), "--out", str(out), "--quiet", "--no-figures"]) == 2
     err = _err(capsys)
     assert "results.parquet" in err and "sha256" in err and "--no-verify" in err

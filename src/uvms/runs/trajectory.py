@@ -247,8 +247,6 @@ def read_run(run_dir: Path) -> tuple[list, dict]:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        from ..errors import ConfigError
-
         try:
             table = pq.read_table(pq_path)
             meta = json.loads(table.schema.metadata[b"uvms"])
