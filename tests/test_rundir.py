@@ -53,8 +53,14 @@ def test_non_empty_out_is_refused_and_overwrite_clears_it(tmp_path, capsys):
     err = _err(capsys)
     assert "is not empty" in err and "--overwrite" in err
     assert (out / "metrics.json").read_bytes() == before  # untouched
+    # a file the run did not write is never cleared (issue 20): named, and kept
+    assert main(["run", "paper-sim", "--out", str(out), "--overwrite", *SHORT]) == 2
+    assert "'stale-from-another-run.png' is not a file of this uvms run" in _err(capsys)
+    assert (out / "stale-from-another-run.png").read_bytes() == b"old"
+    (out / "stale-from-another-run.png").unlink()
+    (out / "tracking.png").write_bytes(b"a figure of an earlier run")  # uvms's own name
     assert main(["run", "paper-sim", "--out", str(out), "--overwrite", *SHORT]) == 0
-    assert not (out / "stale-from-another-run.png").exists()
+    assert not (out / "tracking.png").exists()  # --no-figures: the old figure is gone
     assert _manifest(out)["status"] == "complete"
 
 

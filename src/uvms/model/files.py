@@ -158,7 +158,7 @@ def bundle(plant) -> list[tuple[str, bytes]]:
     from ..io import read_input_text
 
     src = Path(str(getattr(plant, "_source", "")))
-    builtin = Path(str(resources.files(_BUILTIN)))
+    builtin = builtin_path("any").parent  # (resources.files may be a MultiplexedPath)
     if not src.is_file() or builtin.resolve() in src.resolve().parents:
         return []
     text = read_input_text(src, "model file")
