@@ -43,6 +43,7 @@ from ..framework.config import (
     per_dof,
     plant_dofs,
 )
+from ..framework.specs import ControllerSpec
 from ..model.params import DOF_NAMES, GRAVITY, ArmParams, UVMSParams, VehicleParams
 from ..sensing.config import SensingConfig
 
@@ -214,8 +215,6 @@ def register_controller(kind: str, schema: type[BaseModel], build) -> None:
     Kept for old code; a new controller gives a :class:`~uvms.framework.specs.ControllerSpec`
     to :func:`uvms.framework.catalog.register` (or one line in the catalogue).
     """
-    from ..framework.specs import ControllerSpec
-
     catalog.register("controller", kind, ControllerSpec(kind, schema, build, summary=kind))
 
 
@@ -301,6 +300,17 @@ class SimulationConfig(Strict):
     period_jitter: Fraction = 0.0
 
 
+def actuation_schema(table) -> type[BaseModel]:
+    """The schema of an ``[actuation]`` table, by its ``kind`` (the catalogue's).
+
+    An unknown kind gets the shared table, whose ``kind`` check names the valid ones.
+    """
+    kind = table.get("kind", "direct") if isinstance(table, dict) else "direct"
+    if kind in catalog.ACTUATION:
+        return catalog.actuation(kind).config
+    return ActuationConfig
+
+
 def sensing_schema(table) -> type[BaseModel]:
     """The schema of a ``[sensing]`` table, by its ``kind`` (the catalogue's).
 
@@ -375,7 +385,9 @@ class Scenario(Strict):
     trajectory: TrajectoryConfig
     disturbance: DisturbanceConfig = DisturbanceConfig()
     simulation: SimulationConfig
-    actuation: ActuationConfig = ActuationConfig()
+    #: :class:`~uvms.actuation.config.ActuationConfig` for the shipped kinds; the table's
+    #: ``kind`` picks its schema from the catalogue
+    actuation: Any = ActuationConfig()
     #: :class:`SensingConfig`, or for ``kind = "rov"`` the table of
     #: :func:`uvms.sensing.rov.rov_sensing_schema` (any number of DOFs, 4- or 6-DOF vehicle)
     sensing: Any = SensingConfig()
@@ -391,6 +403,13 @@ class Scenario(Strict):
     @classmethod
     def _name_is_identifier(cls, v):
         return identifier_name(v, "name")
+
+    @field_validator("actuation", mode="before")
+    @classmethod
+    def _actuation(cls, v, info: ValidationInfo):
+        if isinstance(v, BaseModel):
+            return v
+        return actuation_schema(v).model_validate(v, context=info.context)
 
     @field_validator("sensing", mode="before")
     @classmethod
@@ -501,7 +520,7 @@ def plausibility_warnings(sc: Scenario, dof_names: list[str] | None = None) -> l
             f"disturbance.onset = {d.onset:g} s is at or after the end of the run "
             f"({sc.simulation.duration:g} s): the disturbance never acts"
         )
-    if sc.sensing.kind != "perfect" and sc.sensing.dropout_rate > 0.5:
+    if not catalog.sensing(sc.sensing.kind).ideal and sc.sensing.dropout_rate > 0.5:
         out.append(
             f"sensing.dropout_rate = {sc.sensing.dropout_rate:g}: more than half of all "
             "samples are missing"
