@@ -627,7 +627,7 @@ def run_report(run: RunData) -> str:
 
 def _read_parquet(path: Path):
     try:
-        from ..sweep.table import _read
+        from ..studies.sweep.table import _read
 
         tab = _read(path)
         return {c: tab.column(c).to_pylist() for c in tab.column_names}
