@@ -236,7 +236,7 @@ def cmd_export_mcap(args) -> int:
     import sys
 
     from .errors import ConfigError
-    from .runs.rundir import RunDir, RunDirError
+    from .runs.rundir import RunDir, RunDirError, verify
 
     run_dir = Path(args.run_dir)
     if not run_dir.is_dir():
@@ -254,6 +254,8 @@ def cmd_export_mcap(args) -> int:
     if inside:
         rd.lock_existing()
     try:
+        verify(run_dir, check=not args.no_verify,
+               warn=lambda text: print(f"warning: {text}", file=sys.stderr))  # fmt: skip
         status = rd.manifest().get("status")
         if status not in (None, "complete"):
             print(f"warning: the run's manifest says {status!r}: the trajectory may be "

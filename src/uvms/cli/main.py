@@ -15,6 +15,7 @@ import contextlib
 import os
 import signal
 import sys
+import warnings
 
 from .._version import __version__
 from ..errors import UVMSError
@@ -68,7 +69,13 @@ def _terminate_as_interrupt():
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """A Python warning as one ``warning:`` line on stderr (no source file and line)."""
+    (file or sys.stderr).write(f"warning: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _one_line_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -129,8 +129,12 @@ def _column(values: list):
     return pa.array([None if v is None else str(v) for v in values], type=pa.string())
 
 
-def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = None) -> None:
-    """Write ``rows`` (sorted by run index) to ``path`` atomically, as Parquet."""
+def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = None,
+                before_replace=None) -> None:  # fmt: skip
+    """Write ``rows`` (sorted by run index) to ``path`` atomically, as Parquet.
+
+    ``before_replace(tmp)`` is called with the complete temporary file just before it
+    is renamed to ``path`` (the sweep records its sha256 there)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -152,6 +156,8 @@ def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = 
     tmp = _tmp_in(path, ".parquet")
     try:
         pq.write_table(table, tmp)
+        if before_replace is not None:
+            before_replace(tmp)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -159,15 +165,28 @@ def write_table(path: Path, rows: list[dict], metadata: dict[str, str] | None = 
 
 def read_table(path: Path) -> tuple[dict[str, np.ndarray], dict[str, str]]:
     """(columns as numpy arrays, metadata) of a results file."""
-    import pyarrow.parquet as pq
-
-    t = pq.read_table(path)
+    t = _read(path)
     meta = {k.decode(): v.decode() for k, v in (t.schema.metadata or {}).items()}
     return {name: t.column(name).to_numpy(zero_copy_only=False) for name in t.column_names}, meta
 
 
 def read_rows(path: Path) -> list[dict]:
     """The rows of a results file as dicts (for resuming)."""
+    return _read(path).to_pylist()
+
+
+def _read(path: Path):
+    """The Arrow table of a results file; a corrupt or truncated file is a
+    :class:`uvms.errors.ConfigError` naming it (never pyarrow's traceback)."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    return pq.read_table(path).to_pylist()
+    from ...errors import ConfigError
+
+    try:
+        return pq.read_table(path)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        raise ConfigError(
+            f"{str(path)!r} cannot be read as Parquet ({str(exc).splitlines()[0][:200]}): the "
+            "file is corrupted or truncated; delete it (a sweep then runs every run again)"
+        ) from None
