@@ -48,7 +48,7 @@ VB = {
     "quadratic": (141.0, 217.0, 190.0, 1.19, 0.47, 1.5),
 }
 # T200 at 16 V (Blue Robotics): 5.25 kgf forward, 4.1 kgf reverse.
-T200_FWD, T200_REV = 5.25 * KGF, 4.1 * KGF
+T200_FWD, T200_REV = 5.25 * KGF, 4.07 * KGF  # Blue Robotics' 2019 data at 16 V
 
 
 @pytest.fixture(scope="module")
@@ -243,18 +243,26 @@ def pure_wrench_limit(B, lo, hi, axis, sign):
 def test_thrusters_are_t200_at_16v(model_file):
     ts = model_file["thrusters"]
     assert len(ts) == 8
-    for t in ts:
-        assert t["f_max"] == pytest.approx(T200_FWD, abs=0.01)
-        assert t["f_min"] == pytest.approx(-T200_REV, abs=0.01)
+    assert model_file["battery_voltage"] == 16.0
+    lo, hi = _t200_limits()
+    for t, f_lo, f_hi in zip(ts, lo, hi, strict=True):
+        assert t["curve"] == "t200"  # limits from Blue Robotics' curve at the battery voltage
+        assert f_hi == pytest.approx(T200_FWD, abs=0.01)
+        assert f_lo == pytest.approx(-T200_REV, abs=0.01)
         assert np.linalg.norm(t["direction"]) == pytest.approx(1.0)
+
+
+def _t200_limits():
+    from uvms.model import load
+
+    return load("bluerov2-heavy-alpha5").thrust_limits()
 
 
 def test_thruster_matrix_rank_and_wrench_limits(model_file):
     ts = model_file["thrusters"]
     B = thruster_matrix(ts)
     assert np.linalg.matrix_rank(B) == 6
-    lo = np.array([t["f_min"] for t in ts])
-    hi = np.array([t["f_max"] for t in ts])
+    lo, hi = _t200_limits()
     c45 = math.sqrt(0.5)
     fwd, rev = hi[0], -lo[0]  # the datasheet values, checked in test_thrusters_are_t200_at_16v
     # closed forms for the Heavy layout: four horizontal thrusters at 45 deg, two of them
@@ -266,8 +274,8 @@ def test_thruster_matrix_rank_and_wrench_limits(model_file):
         (0, -1): horiz,
         (1, +1): horiz,
         (1, -1): horiz,
-        (2, -1): 4 * fwd,  # up (positive thrust is -z)
-        (2, +1): 4 * rev,  # down
+        (2, +1): 4 * fwd,  # down (ArduSub: positive thrust of T5..T8 is +z)
+        (2, -1): 4 * rev,  # up
         (5, +1): arm_n * 2 * (fwd + rev),
         (5, -1): arm_n * 2 * (fwd + rev),
     }

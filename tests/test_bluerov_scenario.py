@@ -42,12 +42,10 @@ def test_scenario_uses_the_model_its_thrusters_and_rov_sensing():
 def test_short_run_is_bounded_and_within_the_t200_and_joint_limits(short_run):
     setup, res = short_run
     assert res.success, res.message
-    spec = setup.plant.spec
-    f_min = np.array([t.f_min for t in spec.thrusters])
-    f_max = np.array([t.f_max for t in spec.thrusters])
-    # the model's own numbers: T200 at 16 V, 5.25 kgf forward, 4.1 kgf reverse
+    f_min, f_max = setup.plant.thrust_limits()
+    # the model's own numbers: T200 at 16 V, 5.25 kgf forward, 4.07 kgf reverse
     np.testing.assert_allclose(f_max, 5.25 * 9.80665, rtol=1e-3)
-    np.testing.assert_allclose(f_min, -4.1 * 9.80665, rtol=1e-3)
+    np.testing.assert_allclose(f_min, -4.07 * 9.80665, rtol=1e-3)
     thrust = res.channels["thrust"]
     assert thrust.shape == (res.steps + 1, 8) or thrust.shape[1] == 8
     assert np.all(thrust >= f_min - 1e-9) and np.all(thrust <= f_max + 1e-9)

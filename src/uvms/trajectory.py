@@ -124,6 +124,10 @@ def column_specs(arrays: dict, meta: dict) -> list[tuple[str, np.ndarray, str, s
     if "thrust" in arrays:
         for i in range(arrays["thrust"].shape[1]):
             add(f"thrust_T{i + 1}", arrays["thrust"][:, i], "N", f"thruster T{i + 1} force")
+    if "pwm" in arrays:
+        for i in range(arrays["pwm"].shape[1]):
+            add(f"pwm_T{i + 1}", arrays["pwm"][:, i], "us",
+                f"thruster T{i + 1} ESC pulse width (NaN: a newton thruster)")  # fmt: skip
     if "volts" in arrays:
         for i in range(arrays["volts"].shape[1]):
             add(f"volts_q{i + 1}", arrays["volts"][:, i], "V", f"joint {i + 1} drive voltage")

@@ -11,6 +11,14 @@ back what was applied as τ(k−1) (Section III.D).
 
 Channels logged: ``thrust`` (n_thr,) N and ``wrench_deficit`` (vehicle DOFs,)
 commanded minus realised vehicle force.
+
+Thrusters with a ``curve`` (issue 18, :mod:`uvms.actuation.pwm`) are run as a
+real deployment runs them when ``thruster_model = "pwm"`` (the default): the
+allocated newtons go through the inverse curve to an integer pulse width
+(µs, logged as the channel ``pwm``), the plant side applies the forward curve
+at the battery voltage (its deadband included) and the thruster dynamics; the
+thrust limits are the curve's at that voltage. ``thruster_model = "ideal"``
+applies the allocated newtons at once, within the same limits.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ import numpy as np
 
 from ..control.base import Actuation
 from ..errors import ConfigError
+from .pwm import LinearThrustDynamics, curve_of, dynamics_coefficients
 from .thrusters import (
     BoundedLSQAllocator,
     PseudoInverseAllocator,
@@ -31,9 +40,13 @@ from .thrusters import (
 ALLOCATORS = {"pinv": PseudoInverseAllocator, "bounded_lsq": BoundedLSQAllocator}
 
 
+THRUSTER_MODELS = ("pwm", "ideal")
+
+
 @dataclass
 class ModelActuationState:
     thrust: np.ndarray  # (n_thr,) N, the thrust at the end of the last period
+    lag: list | None = None  # per dynamics group, its filter state (n_group, nx)
 
 
 class ModelActuation(Actuation):
@@ -49,12 +62,20 @@ class ModelActuation(Actuation):
     allocator : ``"bounded_lsq"`` (default) or ``"pinv"``.
     anti_windup : feed the applied command back as τ(k−1) (default True).
     f_max, f_min : optional overrides of every thruster's limits, N.
+    thruster_model : ``"pwm"`` (curve thrusters commanded in µs, with their
+        dynamics) or ``"ideal"`` (newtons applied at once); plain thrusters
+        are the same in both.
     """
 
     def __init__(self, plant, T: float, *, allocator: str = "bounded_lsq",
-                 anti_windup: bool = True, f_max=None, f_min=None):  # fmt: skip
+                 anti_windup: bool = True, f_max=None, f_min=None,
+                 thruster_model: str = "pwm"):  # fmt: skip
         if allocator not in ALLOCATORS:
             raise ConfigError(f"allocator must be one of {sorted(ALLOCATORS)}, got {allocator!r}")
+        if thruster_model not in THRUSTER_MODELS:
+            raise ConfigError(
+                f"thruster_model must be one of {list(THRUSTER_MODELS)}, got {thruster_model!r}"
+            )
         thr = thrusters_from_model(plant, f_max=f_max, f_min=f_min)
         self.nvv = len(plant.vehicle_axes)
         self.n = plant.dof
@@ -66,19 +87,68 @@ class ModelActuation(Actuation):
         self.dynamics = ThrusterDynamics(thr, T)
         self.torque_limit = np.asarray(plant.torque_limits(), dtype=float)
         self.anti_windup = bool(anti_windup)
+        spec = plant.spec
+        self.thruster_model = thruster_model
+        self.curves = [None] * len(thr)
+        self.lag_groups: list[tuple[np.ndarray, LinearThrustDynamics]] = []
+        if thruster_model == "pwm":
+            groups: dict = {}
+            for j, t in enumerate(spec.thrusters):
+                if t.curve is None:
+                    continue
+                self.curves[j] = curve_of(spec, t)
+                nd = dynamics_coefficients(t.dynamics)
+                if nd is not None:
+                    groups.setdefault((tuple(nd[0]), tuple(nd[1])), []).append(j)
+            for (num, den), idx in groups.items():
+                self.lag_groups.append(
+                    (np.array(idx, int), LinearThrustDynamics(list(num), list(den), T, len(idx)))
+                )
+        self.pwm_mode = any(c is not None for c in self.curves)
         self.channels = {"thrust": len(thr), "wrench_deficit": self.nvv}
+        if self.pwm_mode:
+            self.channels = {"thrust": len(thr), "pwm": len(thr), "wrench_deficit": self.nvv}
 
     def reset(self) -> ModelActuationState:
-        return ModelActuationState(thrust=self.dynamics.reset())
+        lag = [dyn.reset() for _, dyn in self.lag_groups] if self.lag_groups else None
+        return ModelActuationState(thrust=self.dynamics.reset(), lag=lag)
+
+    def thrust_from_pwm(self, state, pwm) -> np.ndarray:
+        """The plant side: forward curves at the battery voltage, then the thruster
+        dynamics; ``pwm`` (n_thr,) µs (NaN for a plain thruster, which is not lagged
+        here). Returns the period-average thrust, N (NaN where no curve)."""
+        f = np.full(len(self.curves), np.nan)
+        for j, c in enumerate(self.curves):
+            if c is not None:
+                f[j] = c.thrust(pwm[j])
+        for (idx, dyn), st in zip(self.lag_groups, state.lag or [], strict=True):
+            f[idx] = dyn.apply(st, f[idx])
+        return f
+
+    def pwm_command(self, f_cmd) -> np.ndarray:
+        """Inverse curves: the integer pulse widths (µs) for thrusts ``f_cmd`` (N); NaN
+        for plain thrusters."""
+        out = np.full(len(self.curves), np.nan)
+        for j, c in enumerate(self.curves):
+            if c is not None:
+                out[j] = c.pwm(f_cmd[j])[0]
+        return out
 
     def apply(self, state, tau_cmd, t):
         nvv = self.nvv
         tau_cmd = np.asarray(tau_cmd, dtype=float)
         f_cmd, _ = self.allocator.allocate(tau_cmd[:nvv])
-        f = self.dynamics.apply(state.thrust, np.clip(f_cmd, self.allocator.f_min,
-                                                      self.allocator.f_max))  # fmt: skip
+        f_cmd = np.clip(f_cmd, self.allocator.f_min, self.allocator.f_max)
+        f = self.dynamics.apply(state.thrust, f_cmd)
+        pwm = None
+        if self.pwm_mode:
+            pwm = self.pwm_command(f_cmd)
+            fp = self.thrust_from_pwm(state, pwm)
+            f = np.where(np.isnan(fp), f, fp)
         tau_app = np.empty(self.n)
         tau_app[:nvv] = self.B @ f
         tau_app[nvv:] = np.clip(tau_cmd[nvv:], -self.torque_limit, self.torque_limit)
         fb = tau_app.copy() if self.anti_windup else tau_cmd.copy()
+        if pwm is not None:
+            return tau_app, fb, (f, pwm, tau_cmd[:nvv] - tau_app[:nvv])
         return tau_app, fb, (f, tau_cmd[:nvv] - tau_app[:nvv])

@@ -245,14 +245,17 @@ def thrusters_from_model(spec, *, f_max=None, f_min=None, time_constant=None, de
             f"model {spec.name!r} has no [[thrusters]]; add them to the model file to use "
             "thruster allocation"
         )
+    from .pwm import thruster_limits
+
     out = []
-    for t in spec.thrusters:
+    lo, hi = thruster_limits(spec)  # a curve thruster's at the battery voltage
+    for t, t_lo, t_hi in zip(spec.thrusters, lo.tolist(), hi.tolist(), strict=True):
         d = np.asarray(t.direction, float)
         d = tuple(float(x) for x in d / np.linalg.norm(d))
         out.append(Thruster(
             t.name, tuple(t.position), d,
-            f_max=t.f_max if f_max is None else f_max,
-            f_min=t.f_min if f_min is None else f_min,
+            f_max=t_hi if f_max is None else f_max,
+            f_min=t_lo if f_min is None else f_min,
             time_constant=t.time_constant if time_constant is None else time_constant,
             deadband=t.deadband if deadband is None else deadband,
         ))  # fmt: skip

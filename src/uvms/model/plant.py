@@ -274,8 +274,7 @@ class UVMS:
             out["thruster_direction"] = np.array(
                 [np.asarray(x.direction, float) / np.linalg.norm(x.direction) for x in th]
             )
-            out["thruster_f_min"] = np.array([x.f_min for x in th], float)
-            out["thruster_f_max"] = np.array([x.f_max for x in th], float)
+            out["thruster_f_min"], out["thruster_f_max"] = self.thrust_limits()
             out["thruster_names"] = tuple(x.name for x in th)
         return out
 
@@ -303,8 +302,9 @@ class UVMS:
 
     def thrust_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(f_min, f_max) per thruster, N."""
-        th = self._spec.thrusters
-        return np.array([t.f_min for t in th]), np.array([t.f_max for t in th])
+        from ..actuation.pwm import thruster_limits
+
+        return thruster_limits(self._spec)
 
     def wrench_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per vehicle axis, the least and greatest generalized force the thrusters give

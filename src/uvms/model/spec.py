@@ -76,6 +76,7 @@ class VehicleSpec(Strict):
         NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat
     ] = (0.0,) * 6
     shape: Shape = Shape()
+    trim_foam: TrimFoamSpec | None = None
 
     @field_validator("inertia")
     @classmethod
@@ -167,26 +168,160 @@ class ArmSpec(Strict):
         return self
 
 
+class ThrusterDynamicsSpec(Strict):
+    """``[thrusters.dynamics]``: the thrust response to the curve's thrust (issue 18).
+
+    ``kind = "first_order"`` with ``time_constant`` (s): τ ḟ + f = f_curve.
+    ``kind = "transfer_function"`` with ``num`` and ``den``, polynomial
+    coefficients in s, highest power first: F(s) = num(s)/den(s) f_curve(s).
+    """
+
+    kind: Literal["first_order", "transfer_function"]
+    time_constant: PosFloat | None = None
+    num: list[FiniteFloat] | None = None
+    den: list[FiniteFloat] | None = None
+
+    @model_validator(mode="after")
+    def _check_dynamics(self):
+        return _check_thruster_dynamics(self)
+
+
+def _check_thruster_dynamics(d: ThrusterDynamicsSpec) -> ThrusterDynamicsSpec:
+    if d.kind == "first_order":
+        if d.time_constant is None or d.num is not None or d.den is not None:
+            raise ValueError(
+                "thrusters.dynamics: kind = 'first_order' takes time_constant (s) only"
+            )
+        return d
+    if d.num is None or d.den is None or d.time_constant is not None:
+        raise ValueError(
+            "thrusters.dynamics: kind = 'transfer_function' takes num and den (coefficients "
+            "in s, highest power first) only"
+        )
+    den = np.trim_zeros(np.array(d.den, float), "f")
+    num = np.trim_zeros(np.array(d.num, float), "f")
+    if den.size < 2 or num.size == 0:
+        raise ValueError(
+            f"thrusters.dynamics: den = {list(d.den)} must have degree >= 1 and num = "
+            f"{list(d.num)} must not be zero"
+        )
+    if num.size > den.size:
+        raise ValueError(
+            f"thrusters.dynamics: num = {list(d.num)} has a higher degree than den = "
+            f"{list(d.den)}; a thruster's response must be proper"
+        )
+    poles = np.roots(den)
+    if np.any(poles.real >= 0):
+        raise ValueError(
+            f"thrusters.dynamics: den = {list(d.den)} has poles {np.round(poles, 4).tolist()} "
+            "not in the left half plane; a thruster's response must be stable"
+        )
+    gain = float(np.polyval(num, 0.0) / np.polyval(den, 0.0))
+    if abs(gain - 1.0) > 1e-3:
+        raise ValueError(
+            f"thrusters.dynamics: the static gain num(0)/den(0) is {gain:.6g}, not 1; the "
+            "curve gives the steady thrust, so scale num to a unit gain"
+        )
+    return d
+
+
 class ThrusterSpec(Strict):
-    """``[[thrusters]]``: one thruster, body frame."""
+    """``[[thrusters]]``: one thruster, body frame.
+
+    A plain thruster takes newtons within ``[f_min, f_max]``. A thruster with a
+    ``curve`` (issue 18; e.g. ``"t200"``, Blue Robotics' published thrust against
+    ESC pulse width and voltage) is commanded in µs within ``pwm_range``; its
+    thrust limits then come from the curve at the model's ``battery_voltage``,
+    ``pwm_deadband`` (µs either side of 1500) adds zero thrust around neutral, and
+    ``dynamics`` lags the thrust.
+    """
 
     name: str
     position: Three
     direction: Three
-    f_min: FiniteFloat
-    f_max: FiniteFloat
+    f_min: FiniteFloat | None = None
+    f_max: FiniteFloat | None = None
     time_constant: NonNegFloat = 0.0
     deadband: NonNegFloat = 0.0
+    curve: str | None = None
+    pwm_range: tuple[FiniteFloat, FiniteFloat] | None = None
+    pwm_deadband: NonNegFloat | None = None
+    dynamics: ThrusterDynamicsSpec | None = None
+
+    @model_validator(mode="after")
+    def _check_pwm(self):
+        return _check_pwm_thruster(self)
 
     @model_validator(mode="after")
     def _check(self):
         if float(np.linalg.norm(self.direction)) == 0:
             raise ValueError(f"thruster {self.name}: direction must be a non-zero vector")
+        if self.curve is not None:
+            return self
+        if self.f_min is None or self.f_max is None:
+            raise ValueError(
+                f"thruster {self.name}: give f_min and f_max (N), or a curve (e.g. curve = "
+                "'t200') whose limits follow from the battery voltage"
+            )
         if not self.f_min < self.f_max:
             raise ValueError(
                 f"thruster {self.name}: f_min = {self.f_min} N must be below f_max = {self.f_max} N"
             )
         return self
+
+
+def _check_pwm_thruster(t: ThrusterSpec) -> ThrusterSpec:
+    """A curve thruster's PWM keys (issue 18); plain thrusters must not use them."""
+    pwm_keys = [k for k in ("pwm_range", "pwm_deadband", "dynamics") if getattr(t, k) is not None]
+    if t.curve is None:
+        if pwm_keys:
+            raise ValueError(
+                f"thruster {t.name}: {', '.join(pwm_keys)} need a curve (e.g. curve = 't200')"
+            )
+        return t
+    from ..actuation.pwm import CURVES
+
+    if t.curve not in CURVES:
+        raise ValueError(
+            f"thruster {t.name}: curve = {t.curve!r} is not known; valid: {sorted(CURVES)}"
+        )
+    if t.f_min is not None or t.f_max is not None:
+        raise ValueError(
+            f"thruster {t.name}: with curve = {t.curve!r} the limits follow from the curve at "
+            "battery_voltage; remove f_min and f_max"
+        )
+    if t.time_constant or t.deadband:
+        raise ValueError(
+            f"thruster {t.name}: with a curve give the lag as [thrusters.dynamics] and the "
+            "deadband as pwm_deadband (µs), not time_constant / deadband"
+        )
+    lo, hi = CURVES[t.curve].pwm_min, CURVES[t.curve].pwm_max
+    if t.pwm_range is not None:
+        a, b = t.pwm_range
+        if not (lo <= a < 1500.0 < b <= hi):
+            raise ValueError(
+                f"thruster {t.name}: pwm_range = {list(t.pwm_range)} µs must lie within the "
+                f"curve's {lo:g}..{hi:g} µs and contain the neutral 1500 µs"
+            )
+    if t.pwm_deadband is not None and t.pwm_deadband >= 300.0:
+        raise ValueError(
+            f"thruster {t.name}: pwm_deadband = {t.pwm_deadband:g} µs leaves no thrust; use "
+            "well under 300 µs (the T200's own is about 30 µs)"
+        )
+    return t
+
+
+class TrimFoamSpec(Strict):
+    """``[vehicle.trim_foam]``: buoyancy foam fixed to the vehicle (issue 18).
+
+    ``volume`` m³ of foam of ``density`` kg/m³ centred at ``position`` (body
+    frame, m): it adds its weight ρ_foam V g at ``position`` and its buoyancy
+    ρ_water V g there too. ``volume = 0`` is the untrimmed vehicle.
+    """
+
+    volume: NonNegFloat = 0.0
+    density: NonNegFloat = 0.0
+    position: Three = (0.0, 0.0, 0.0)
 
 
 class DriveSpec(Strict):
@@ -207,6 +342,29 @@ class ModelFile(Strict):
     arm: ArmSpec | None = None
     thrusters: list[ThrusterSpec] = []
     drives: list[DriveSpec] = []
+    #: V, the thrusters' supply (issue 18): a ``curve`` thruster's thrust depends on it
+    battery_voltage: PosFloat | None = None
+
+    @model_validator(mode="after")
+    def _battery(self):
+        curves = [t for t in self.thrusters if t.curve is not None]
+        if not curves:
+            return self
+        if self.battery_voltage is None:
+            raise ValueError(
+                f"thrusters {[t.name for t in curves]} have a curve: give battery_voltage (V)"
+            )
+        from ..actuation.pwm import CURVES
+
+        for t in curves:
+            c = CURVES[t.curve]
+            if not c.v_min <= self.battery_voltage <= c.v_max:
+                raise ValueError(
+                    f"battery_voltage = {self.battery_voltage:g} V is outside the "
+                    f"{c.v_min:g}..{c.v_max:g} V of curve {t.curve!r}'s published data; "
+                    "the thrust there is unknown"
+                )
+        return self
 
     @model_validator(mode="after")
     def _unique(self):

@@ -548,6 +548,7 @@ def _model_actuation(cfg, plant, T: float, controlled=None):
         plant, T, allocator=cfg.allocator, anti_windup=cfg.anti_windup,
         f_max=cfg.thrust_max if "thrust_max" in given else None,
         f_min=cfg.thrust_min if "thrust_min" in given else None,
+        thruster_model=cfg.thruster_model,
     )  # fmt: skip
 
 

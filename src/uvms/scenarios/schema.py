@@ -361,6 +361,9 @@ class ActuationConfig(Strict):
     anti_windup: StrictBool = True
     add_drive_to_plant: StrictBool = True
     failure: FailureConfig | None = None
+    #: ``kind = "thrusters"`` with curve thrusters (issue 18): ``"pwm"`` commands them in µs
+    #: through their curve and dynamics, ``"ideal"`` applies the allocated newtons at once
+    thruster_model: Literal["pwm", "ideal"] = "pwm"
 
     _n = field_validator("K_w")(_length())
 
