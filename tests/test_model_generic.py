@@ -410,6 +410,7 @@ def test_energy_conserved_without_damping_and_dissipated_with_it(dofs):
         free_tree = dataclasses.replace(
             t, veh_lin_damp=t.veh_lin_damp * 0, veh_quad_damp=t.veh_quad_damp * 0,
             strip_coef=t.strip_coef * 0, joint_damp=t.joint_damp * 0,
+            q_lower=None, q_upper=None,  # joint stops dissipate (tests/test_joint_stops.py)
         )  # fmt: skip
         free = UVMS(plant._pin_model, free_tree, plant.spec, plant.options)
         assert np.any(free.tree.inertia_a != 0) and np.any(free.tree.buoyancy != 0)

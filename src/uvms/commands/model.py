@@ -25,7 +25,7 @@ def register(subparsers) -> None:
         description="Describe a built-in model or a model file: its DOFs and joint names, "
         "masses, the diagonal of M at rest (rigid and added), weight minus buoyancy and the "
         "righting arm, the thruster matrix with its rank and wrench limits per axis, and the "
-        "joint torque limits. --toml prints the file itself.",
+        "joint torque limits and position ranges. --toml prints the file itself.",
     )
     p.add_argument("model", help="built-in name (see `uvms model list`) or a .toml path")
     p.add_argument("--toml", action="store_true", help="print the model file (to copy and edit)")
@@ -160,6 +160,17 @@ def describe(plant) -> str:
         for k, name in enumerate(plant.dof_names[nvv:]):
             unit = "N m" if plant.dof_units[nvv + k] == "rad" else "N"
             lines.append(f"  {name:<12} {_fmt(lim[k])} {unit if np.isfinite(lim[k]) else ''}")
+        lo, hi = plant.position_limits()
+        lines.append("joint position ranges (URDF <limit lower upper>, enforced as stops):")
+        for k, name in enumerate(plant.dof_names[nvv:]):
+            i = nvv + k
+            if not (np.isfinite(lo[i]) or np.isfinite(hi[i])):
+                lines.append(f"  {name:<12} unlimited")
+            elif plant.dof_units[i] == "rad":
+                deg = f"({np.degrees(lo[i]):.1f} .. {np.degrees(hi[i]):.1f} deg)"
+                lines.append(f"  {name:<12} {lo[i]:.4g} .. {hi[i]:.4g} rad {deg}")
+            else:
+                lines.append(f"  {name:<12} {lo[i]:.4g} .. {hi[i]:.4g} m")
     hyd = [name for name, *_ in t.link_hydro]
     lines.append(f"links with hydrodynamics (strip theory): {', '.join(hyd) or 'none'}")
     return "\n".join(lines)

@@ -157,6 +157,9 @@ class Tree:
     pin_q: tuple = field(repr=False)
     vperm: np.ndarray = field(repr=False)
     link_hydro: tuple = ()
+    #: (n,) joint position stops (rad or m; ±inf: none; the vehicle DOFs have none)
+    q_lower: np.ndarray | None = None
+    q_upper: np.ndarray | None = None
 
     @property
     def nb(self) -> int:
@@ -445,6 +448,7 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         fr = model.frames[model.getFrameId(ee_name)]
         ee_body = body_of.get(fr.parentJoint, 0)
         ee_off = np.array(fr.placement.translation)
+    q_lower, q_upper = _position_limits(model, joints, dof, n, arm)
     body_names = ["vehicle"] + [model.names[j] for j in joints[1:]]
     for name, arr in (("rigid inertia", inertia_rb), ("added mass", inertia_a)):
         if not np.all(np.isfinite(arr)):
@@ -486,4 +490,28 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         pin_q=tuple(pin_q),
         vperm=vperm,
         link_hydro=tuple(link_hydro),
+        q_lower=q_lower,
+        q_upper=q_upper,
     )
+
+
+def _position_limits(model, joints, dof, n: int, arm) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) position stops per DOF from the URDF limits Pinocchio read (issue 18).
+
+    Only one-coordinate joints (revolute with limits, prismatic) have them; a
+    continuous joint, a vehicle DOF or ``arm.position_limits = false`` gives ±inf.
+    """
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+    if arm is None or not arm.position_limits:
+        return lo, hi
+    lower = np.asarray(model.lowerPositionLimit, float)
+    upper = np.asarray(model.upperPositionLimit, float)
+    for b in range(1, len(joints)):
+        jm = model.joints[int(joints[b])]
+        if jm.nq != 1:
+            continue
+        a, c = float(lower[jm.idx_q]), float(upper[jm.idx_q])
+        if abs(a) < 1e300 and abs(c) < 1e300 and a < c:
+            lo[dof[b]], hi[dof[b]] = a, c
+    return lo, hi

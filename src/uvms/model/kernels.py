@@ -45,7 +45,7 @@ _INT_FIELDS = ("parent", "jtype", "dof", "ncol", "strip_body")
 _FLOAT_FIELDS = (
     "plc_R", "plc_p", "axis", "inertia_rb", "inertia_a", "inertia_tot", "weight", "buoyancy",
     "cg", "cb", "strip_pts", "strip_dir", "strip_coef", "veh_lin_damp", "veh_quad_damp",
-    "joint_damp", "armature", "current", "ee_offset", "inertia_chol",
+    "joint_damp", "armature", "current", "ee_offset", "inertia_chol", "q_lower", "q_upper",
 )  # fmt: skip
 _HEAD = 5  # vtype, n, nb, ee_body, n_strips
 
@@ -86,6 +86,9 @@ def pack(tree) -> tuple:
     vals = {k: getattr(tree, k, None) for k in _FLOAT_FIELDS}
     vals["inertia_tot"] = tree.inertia_rb + tree.inertia_a
     vals["inertia_chol"] = _inertia_factors(vals["inertia_tot"])
+    for key, inf in (("q_lower", -np.inf), ("q_upper", np.inf)):  # joint stops (issue 18)
+        if vals[key] is None:
+            vals[key] = np.full(tree.n, inf)
     floats = [np.asarray(vals[k], dtype=np.float64).ravel() for k in _FLOAT_FIELDS]
     n_off = len(ints) + len(floats)
     ioff, pos = [], _HEAD + n_off
@@ -694,6 +697,65 @@ def _step_semi_implicit_euler(zeta, xi, tau, dist3, h, ib, fb, w):
     return ok
 
 
+@nb.njit(cache=True)
+def _has_stops(ib, fb, n) -> bool:
+    o_lo, o_hi = ib[_FO + 20], ib[_FO + 21]
+    for j in range(n):
+        if math.isfinite(fb[o_lo + j]) or math.isfinite(fb[o_hi + j]):
+            return True
+    return False
+
+
+@nb.njit(cache=True)
+def _joint_stops(zeta, xi, ib, fb, w) -> None:
+    """Joint position stops (issue 18): an exact clamp with the impulse accounted.
+
+    A joint j past its stop is put back on it, and if it moves further into
+    the stop its velocity is removed by the impulse that does so with the
+    least change of kinetic energy: ξ ← ξ − M⁻¹e_j ξ_j / (M⁻¹)_jj, the
+    M-orthogonal projection onto ξ_j = 0 (a perfectly inelastic stop; the
+    kinetic energy ½ξᵀMξ never increases). The rest of the system (vehicle,
+    other joints) receives the reaction through M⁻¹e_j. Several joints at
+    their stops are projected in turn, a few sweeps. Not compiled with
+    fast-math: the comparisons with ±inf (no stop) must hold.
+    """
+    n = zeta.shape[0]
+    o_lo, o_hi = ib[_FO + 20], ib[_FO + 21]
+    hit = False
+    for j in range(n):
+        lo, hi = fb[o_lo + j], fb[o_hi + j]
+        if zeta[j] > hi:
+            zeta[j] = hi
+            hit = hit or xi[j] > 0.0
+        elif zeta[j] < lo:
+            zeta[j] = lo
+            hit = hit or xi[j] < 0.0
+    if not hit:
+        return
+    R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
+    IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
+    f, y, d, e, u = vn[0], vn[1], vn[13], vn[2], vn[3]
+    _mass_and_bias(zeta, xi, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6)
+    for _sweep in range(4):
+        moved = False
+        for j in range(n):
+            lo, hi = fb[o_lo + j], fb[o_hi + j]
+            into = (zeta[j] >= hi and xi[j] > 0.0) or (zeta[j] <= lo and xi[j] < 0.0)
+            if not into:
+                continue
+            for i in range(n):
+                e[i] = 0.0
+            e[j] = 1.0
+            _chol_solve(M, e, u, L, y, d)  # u = M⁻¹ e_j
+            s = xi[j] / u[j]
+            for i in range(n):
+                xi[i] -= s * u[i]
+            xi[j] = 0.0
+            moved = True
+        if not moved:
+            break
+
+
 @nb.njit(cache=True, fastmath=_FM)
 def advance(method, zeta, xi, tau, dist, h, substeps, P, limit):
     """Advance ``substeps`` plant steps of size h under a held τ, in place.
@@ -713,6 +775,7 @@ def advance(method, zeta, xi, tau, dist, h, substeps, P, limit):
 def advance_w(method, zeta, xi, tau, dist, h, substeps, ib, fb, limit, w):
     """:func:`advance` with the work arrays ``w`` of :func:`make_work` (no allocation)."""
     six = ib[0] == 6
+    has_stops = _has_stops(ib, fb, zeta.shape[0])
     for s in range(substeps):
         d3 = dist[2 * s : 2 * s + 3]
         if method == 1:
@@ -721,6 +784,8 @@ def advance_w(method, zeta, xi, tau, dist, h, substeps, ib, fb, limit, w):
             ok = _step_semi_implicit_euler(zeta, xi, tau, d3, h, ib, fb, w)
         if not ok:
             return 1
+        if has_stops:
+            _joint_stops(zeta, xi, ib, fb, w)
         if six and abs(math.cos(zeta[4])) < GIMBAL_COS:
             return 3
     for i in range(zeta.shape[0]):

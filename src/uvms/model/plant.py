@@ -335,6 +335,35 @@ class UVMS:
                     out[k] = drives[key]
         return out
 
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position stops per DOF (rad or m), ±inf where there is none
+        (vehicle DOFs, continuous joints): the URDF's ``<limit lower upper>`` (issue 18)."""
+        t = self._tree
+        if t.q_lower is None:
+            return np.full(self.dof, -np.inf), np.full(self.dof, np.inf)
+        return np.array(t.q_lower, float), np.array(t.q_upper, float)
+
+    def apply_joint_stops(self, zeta, xi) -> bool:
+        """Python twin of the kernels' joint stops (in place; True if a stop acted).
+
+        A joint past its stop is put on it; a velocity into the stop is removed by
+        the impulse of least kinetic-energy change, ξ ← ξ − M⁻¹e_j ξ_j/(M⁻¹)_jj.
+        """
+        lo, hi = self.position_limits()
+        over, under = zeta > hi, zeta < lo
+        if not (over.any() or under.any()):
+            return False
+        zeta[over], zeta[under] = hi[over], lo[under]
+        Minv = np.linalg.inv(self.mass_matrix(zeta))
+        for _ in range(4):
+            into = ((zeta >= hi) & (xi > 0)) | ((zeta <= lo) & (xi < 0))
+            if not into.any():
+                break
+            for j in np.flatnonzero(into):
+                xi -= Minv[:, j] * (xi[j] / Minv[j, j])
+                xi[j] = 0.0
+        return True
+
     def generalized_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) per DOF: :meth:`wrench_limits` on the vehicle, ±:meth:`torque_limits` on
         the joints; None if the model has no thrusters."""

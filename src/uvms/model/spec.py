@@ -151,6 +151,8 @@ class ArmSpec(Strict):
     joint_names: dict[str, str] = {}
     joint_damping: dict[str, NonNegFloat] = {}
     armature: dict[str, NonNegFloat] = {}
+    #: issue 18: the URDF's joint position limits act as stops (false: the joints pass them)
+    position_limits: bool = True
     strips: Annotated[int, Field(ge=1, le=16)] = 4
     links: list[LinkHydro] = []
 

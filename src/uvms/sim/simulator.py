@@ -53,6 +53,7 @@ def _reference_advance(plant: UVMS, method: int, zeta, xi, tau, dist, h, substep
             zeta += h * (jac(zeta) @ xi)
         if not (np.all(np.isfinite(zeta)) and np.all(np.isfinite(xi))):
             return 1
+        plant.apply_joint_stops(zeta, xi)
     return 0
 
 
