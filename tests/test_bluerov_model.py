@@ -318,7 +318,8 @@ def test_loaded_model_matches_pinocchio_and_the_file(model_file, arm):
     q = np.array([math.pi, 0.8, 0.0, math.pi])
     zeta = np.concatenate([np.zeros(6), q])
     M = plant.mass_matrix(zeta)
-    m_total = VB["mass"] + sum(LINK_MASS.values())
+    foam = model_file["vehicle"]["trim_foam"]  # issue 18: the trim foam's mass is on the vehicle
+    m_total = VB["mass"] + sum(LINK_MASS.values()) + foam["volume"] * foam["density"]
     np.testing.assert_allclose(np.diag(M)[:3], m_total, rtol=1e-9)
     # end effector: the arm's own Pinocchio FK through the mount
     d = arm.createData()
@@ -396,7 +397,8 @@ def test_scenario_gains_are_stable_for_the_plant_and_twice_its_inertia(scenario,
 
 def test_scenario_gains_follow_the_documented_rule(scenario):
     load = _load()
-    plant = load("bluerov2-heavy-alpha5")
+    # the scenario flies von Benzon's model as published: no trim foam (issue 18)
+    plant = load("bluerov2-heavy-alpha5", vehicle={"trim_foam": {"volume": 0.0}})
     c = scenario["controller"]
     T, KD = c["T"], np.array(c["K_D"])
     ms = [np.diag(plant.mass_matrix(np.r_[0, 0, 2.0, 0, 0, 0, q])) for q in (READY, REACH)]

@@ -19,6 +19,9 @@ from uvms.sensing.rov import RovSensing
 SHORT = ["simulation.duration=6.0", "analysis.steady_from=1.0", "trajectory.truncate=true"]
 
 
+#: bluerov2-alpha5 flies von Benzon's vehicle as published (no trim foam, no added damping)
+VB_ONLY = {"trim_foam": {"volume": 0.0}, "linear_damping_fill": [0.0] * 6}
+
 def _setup(overrides=()):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # K_P = 0 on y, φ, ψ is the documented choice
@@ -148,7 +151,7 @@ def _gains(kind):
 def mass_matrices():
     from uvms.model import load
 
-    plant = load("bluerov2-heavy-alpha5", current=(-0.2, 0.0, 0.0))
+    plant = load("bluerov2-heavy-alpha5", current=(-0.2, 0.0, 0.0), vehicle=VB_ONLY)
     return [plant.mass_matrix(np.r_[0, 0, 2.0, 0, 0, 0, q]) for q in (READY, REACH)]
 
 

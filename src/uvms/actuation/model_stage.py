@@ -150,5 +150,12 @@ class ModelActuation(Actuation):
         tau_app[nvv:] = np.clip(tau_cmd[nvv:], -self.torque_limit, self.torque_limit)
         fb = tau_app.copy() if self.anti_windup else tau_cmd.copy()
         if pwm is not None:
+            # Anti-windup with PWM thrusters feeds back the allocated, limited newtons, not the
+            # quantised and lagged thrust: the DTDE's increments (~1e-3 N per period when
+            # holding station) are far below one 1 µs step of thrust near neutral, and
+            # feeding back the rounded thrust would cancel them every period, stalling the
+            # law's integral action until the error grew past the quantum.
+            if self.anti_windup:
+                fb[:nvv] = self.B @ f_cmd
             return tau_app, fb, (f, pwm, tau_cmd[:nvv] - tau_app[:nvv])
         return tau_app, fb, (f, tau_cmd[:nvv] - tau_app[:nvv])

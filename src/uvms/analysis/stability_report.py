@@ -916,8 +916,10 @@ def format_summary(report: StabilityReport, validation=None) -> str:
         f"stability of {report.scenario.name!r} ({report.kind} controller), T = {T:g} s; "
         f"per DOF at zeta_d(0), M_ii range over the reference (0–{report.plant.t[-1]:g} s)"
     )
+    lin = ", ".join(d.name for d in report.dofs if d.unit != "rad")  # the plant's own DOF names
+    ang = ", ".join(d.name for d in report.dofs if d.unit == "rad")
     L.append(
-        "units: M in kg (x, y, z) or kg·m² (psi, q1..q5); M̄' in kg/s or kg·m²/s; "
+        f"units: M in kg ({lin}) or kg·m² ({ang}); M̄' in kg/s or kg·m²/s; "
         "d in N·s/m or N·m·s/rad"
     )
     L.append("")

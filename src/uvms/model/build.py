@@ -236,6 +236,11 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
     model.appendBodyToJoint(
         base, pin.Inertia(veh.mass, np.array(veh.r_g, float), I_cg), pin.SE3.Identity()
     )
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0 and foam.density > 0:  # issue 18: trim foam's mass
+        m_foam = foam.density * foam.volume  # a point mass at the foam's centre
+        inertia = pin.Inertia(m_foam, np.array(foam.position, float), np.zeros((3, 3)))
+        model.appendBodyToJoint(base, inertia, pin.SE3.Identity())
     vframe = model.addFrame(pin.Frame("vehicle", base, 0, pin.SE3.Identity(), pin.FrameType.BODY))
     cyl: dict = {}
     arm = spec.arm
@@ -368,6 +373,11 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         inertia_a[0] = np.array(veh.added_mass, float)
     buoy[0] = spec.buoyancy()
     bmom[0] = buoy[0] * np.array(veh.r_b, float)
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0:  # issue 18: the trim foam's buoyancy at its centre
+        b_foam = rho * g * foam.volume
+        buoy[0] += b_foam
+        bmom[0] += b_foam * np.array(foam.position, float)
     strips_b, strips_p, strips_d, strips_k = [], [], [], []
     link_hydro = []
     if arm is not None:
@@ -434,7 +444,8 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
             jd = arm.joint_damping.get(urdf_name, arm.joint_damping.get("default", 0.0))
             joint_damp[dof[b]] = jd if hydro else 0.0
             armature[dof[b]] = arm.armature.get(urdf_name, arm.armature.get("default", 0.0))
-    veh_lin = np.array(veh.linear_damping, float) if hydro else np.zeros((6, 6))
+    veh_lin = np.array(veh.linear_damping, float) + np.diag(veh.linear_damping_fill)
+    veh_lin = veh_lin if hydro else np.zeros((6, 6))
     veh_quad = np.array(veh.quadratic_damping, float) if hydro else np.zeros(6)
     ee_body, ee_off = 0, np.zeros(3)
     if arm is not None:

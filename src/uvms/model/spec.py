@@ -77,6 +77,12 @@ class VehicleSpec(Strict):
     ] = (0.0,) * 6
     shape: Shape = Shape()
     trim_foam: TrimFoamSpec | None = None
+    #: issue 18: diagonal linear damping added to ``linear_damping`` for DOFs its source did not
+    #: identify (N s/m, N m s; e.g. another identification's sway, roll and yaw), kept apart so
+    #: that the identified matrix stays as published
+    linear_damping_fill: tuple[
+        NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat, NonNegFloat
+    ] = (0.0,) * 6
 
     @field_validator("inertia")
     @classmethod
