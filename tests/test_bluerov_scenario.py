@@ -22,6 +22,7 @@ SHORT = ["simulation.duration=6.0", "analysis.steady_from=1.0", "trajectory.trun
 #: bluerov2-alpha5 flies von Benzon's vehicle as published (no trim foam, no added damping)
 VB_ONLY = {"trim_foam": {"volume": 0.0}, "linear_damping_fill": [0.0] * 6}
 
+
 def _setup(overrides=()):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # K_P = 0 on y, φ, ψ is the documented choice

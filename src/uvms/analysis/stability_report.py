@@ -919,8 +919,7 @@ def format_summary(report: StabilityReport, validation=None) -> str:
     lin = ", ".join(d.name for d in report.dofs if d.unit != "rad")  # the plant's own DOF names
     ang = ", ".join(d.name for d in report.dofs if d.unit == "rad")
     L.append(
-        f"units: M in kg ({lin}) or kg·m² ({ang}); M̄' in kg/s or kg·m²/s; "
-        "d in N·s/m or N·m·s/rad"
+        f"units: M in kg ({lin}) or kg·m² ({ang}); M̄' in kg/s or kg·m²/s; d in N·s/m or N·m·s/rad"
     )
     L.append("")
     L.append(
