@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from uvms.actuation.pwm import CURVES
-from uvms.analysis.stability import coupled_spectral_radius, spectral_radius
 from uvms.model import load
 from uvms.scenarios.loader import build, load_scenario, run_setup
+from uvms.stability.linear import coupled_spectral_radius, spectral_radius
 
 READY = np.radians([180.0, 45.84, 0.0, 180.0])
 REACH = np.radians([180.0, 139.57, 113.63, 180.0])
@@ -136,7 +136,7 @@ def test_pwm_actuation_runs_in_the_python_loop():
 
 
 def test_stability_summary_uses_the_model_dof_names():
-    from uvms.analysis.stability_report import analyse, format_summary
+    from uvms.stability.report import analyse, format_summary
 
     s = build(load_scenario("bluerov2-alpha5-pwm"))
     text = format_summary(analyse(s))
