@@ -18,11 +18,11 @@ import sys
 
 from .._version import __version__
 from ..errors import UVMSError
-from . import animate, compare, export, model, report, run, show, stability, sweep, tune
+from . import animate, compare, export, hil, model, report, run, show, stability, sweep, tune
 from . import list as list_verb
 
 #: The verbs in the order ``uvms --help`` lists them.
-VERBS = (list_verb, show, animate, compare, export, model, report, run, stability, sweep, tune)
+VERBS = (list_verb, show, animate, compare, export, hil, model, report, run, stability, sweep, tune)
 
 EPILOG = """examples:
   uvms list

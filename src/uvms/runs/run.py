@@ -250,6 +250,14 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
     say = notify or (lambda text: None)
     _warm_up(setup, say)
     result = run_setup(setup, progress=progress, log_every=scenario.output.every)
+    return write_result(setup, rd, result, warn_msgs, figures, say)
+
+
+def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> RunOutput:
+    """Write a finished (or interrupted) :class:`~uvms.sim.result.SimResult` into the open
+    run directory ``rd``: trajectory, metrics, figures, manifest status. Shared by
+    ``uvms run`` and ``uvms hil ardusub`` (a flight logged frame by frame)."""
+    scenario, out = setup.scenario, rd.path
     if result.info.get("interrupted"):
         say("saving partial results… (Ctrl-C again to abort)")
     rd.update(message=result.message, steps=result.steps)
