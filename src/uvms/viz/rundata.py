@@ -101,11 +101,12 @@ def _thrusters(scenario, plant) -> dict | None:
     spec_thr = getattr(getattr(plant, "spec", None), "thrusters", None)
     if spec_thr:  # a model file's [[thrusters]] (issue 9)
         d = np.array([t.direction for t in spec_thr], float)
+        lo, hi = plant.thrust_limits()  # a PWM thruster's from its curve (issue 18)
         return {
             "position": np.array([t.position for t in spec_thr], float),
             "direction": d / np.linalg.norm(d, axis=1, keepdims=True),
-            "f_min": np.array([t.f_min for t in spec_thr], float),
-            "f_max": np.array([t.f_max for t in spec_thr], float),
+            "f_min": np.asarray(lo, float),
+            "f_max": np.asarray(hi, float),
             "names": tuple(t.name for t in spec_thr),
         }
     if act is None or act.kind != "pool":
