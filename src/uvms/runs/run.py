@@ -32,6 +32,8 @@ from ..sim.simulator import available_memory, format_bytes, memory_estimate
 from .rundir import RunDir, default_dir, deferred_sigint
 from .trajectory import column_specs, meta_json, trajectory_arrays, trajectory_meta, write_parquet
 
+# Start-up time: the figures (matplotlib) load only when a run draws them.
+
 
 @dataclass(frozen=True)
 class RunOutput:
@@ -246,7 +248,7 @@ def run_loaded(
 
 
 def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> RunOutput:
-    scenario, out = setup.scenario, rd.path
+    scenario = setup.scenario
     say = notify or (lambda text: None)
     _warm_up(setup, say)
     result = run_setup(setup, progress=progress, log_every=scenario.output.every)
