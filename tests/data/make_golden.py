@@ -49,6 +49,7 @@ CASES: dict[str, tuple[str, list[str]]] = {
     "timing-jitter": ("timing-jitter", _POOL),
     "tuning": ("tuning", _TUNING),
     "bluerov2-alpha5": ("bluerov2-alpha5", _BLUEROV),
+    "bluerov2-alpha5-pwm": ("bluerov2-alpha5-pwm", _BLUEROV),  # issue 18
     "scaled-pool": ("pool-tuning", [*_POOL_TUNING, "sensing.kind=\"scaled_pool\"",
                                     "sensing.noise_scale=2.0",
                                     "sensing.velocity_cutoff_hz=[1.0, 5.0]"]),
