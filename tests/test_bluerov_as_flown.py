@@ -12,7 +12,10 @@ import pytest
 from uvms.actuation.pwm import CURVES
 from uvms.model import load
 from uvms.scenarios.loader import build, load_scenario, run_setup
-from uvms.stability.linear import coupled_spectral_radius, spectral_radius
+from uvms.stability.coupled import coupled_spectral_radius
+from uvms.stability.gains import LawGains
+from uvms.stability.linear import spectral_radius
+from uvms.stability.loop import Loop
 
 READY = np.radians([180.0, 45.84, 0.0, 180.0])
 REACH = np.radians([180.0, 139.57, 113.63, 180.0])
@@ -81,7 +84,7 @@ def test_pwm_scenario_controls_every_dof_with_a_stable_coupled_loop():
     for t in np.linspace(0.0, 40.0, 41):  # every second of the reference
         q = s.reference.sample(np.array([t]))[0, 0]
         M = plant.mass_matrix(q)
-        rho = coupled_spectral_radius("dtde", M, np.diag(d), Mbar=Mp * T, K_P=KP, K_D=KD, T=T)
+        rho = coupled_spectral_radius(LawGains("dtde", T, Mp * T, KP, KD), M, d)
         worst = max(worst, rho)
         assert rho < 1.0, (t, rho)
     # The issue asks rho <= 0.999. For Eq. (11) the product of one DOF's three closed-loop
@@ -92,7 +95,7 @@ def test_pwm_scenario_controls_every_dof_with_a_stable_coupled_loop():
     assert np.all(bound[[1, 3, 5]] > 0.999)
     for i in (1, 3, 5):
         for mp, kp, kd in ((Mp[i], KP[i], 1.0), (10 * Mp[i], 3 * KP[i], 5.0), (0.1, 0.5, 0.0)):
-            r = spectral_radius("dtde", m[i], d[i], Mbar_prime=mp, K_P=kp, K_D=kd, T=T)
+            r = spectral_radius(Loop("dtde", m[i], d[i], Mbar_prime=mp, K_P=kp, K_D=kd, T=T))
             assert r >= bound[i] - 1e-12
     assert worst < 0.9998  # vehicle linear damping only (the arm's strip drag adds more)
 
@@ -136,7 +139,8 @@ def test_pwm_actuation_runs_in_the_python_loop():
 
 
 def test_stability_summary_uses_the_model_dof_names():
-    from uvms.stability.report import analyse, format_summary
+    from uvms.stability.scenario import analyse
+    from uvms.stability.summary import format_summary
 
     s = build(load_scenario("bluerov2-alpha5-pwm"))
     text = format_summary(analyse(s))

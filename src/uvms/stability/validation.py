@@ -1,6 +1,6 @@
 """Nonlinear validation of the per-DOF stability predictions.
 
-:mod:`uvms.stability.report` predicts, per DOF, whether the exact
+:mod:`uvms.stability.scenario` predicts, per DOF, whether the exact
 sampled-data loop is stable (ρ < 1). This module checks the predictions
 against the full nonlinear 9-DOF simulation:
 
@@ -35,8 +35,19 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from . import linear as sa
-from .report import LAWS, StabilityReport, _clean, _coupled_rho, _fmt, _law_kw
+from ..io import atomic_savefig
+from ..scenarios.loader import build, run_setup, validate
+from ..scenarios.schema import controller_kinds
+from ..sim.disturbances import NoDisturbance
+from ..sim.references import WaypointTrajectory
+from .coupled import controlled_spectral_radius
+from .gains import LAWS
+from .linear import spectral_radius
+from .loop import Loop, positive
+from .margins import min_damping
+from .paper import eq14_roots, eq22_ok
+from .report import StabilityReport, json_ready
+from .summary import fmt
 
 __all__ = [
     "CRITERION",
@@ -209,9 +220,9 @@ class Validation:
             p = r.point
             L.append(
                 f"{p.law:>5} {p.dof:>4} {p.family:>8} {p.ratio:>9.3g} {p.T:>8.2g} {p.K_P:>9.4g} "
-                f"{p.K_D:>9.4g} {p.d:>8.4g} {_fmt(p.rho, '.8f'):>11} "
+                f"{p.K_D:>9.4g} {p.d:>8.4g} {fmt(p.rho, '.8f'):>11} "
                 f"{'stable' if p.predicted_stable else 'unstable':>9} {r.outcome:>9} "
-                f"{_fmt(r.growth, '.3g'):>9} {'yes' if r.agree else 'NO':>5}"
+                f"{fmt(r.growth, '.3g'):>9} {'yes' if r.agree else 'NO':>5}"
             )
         n = self.points
         L.append(
@@ -262,7 +273,7 @@ class Validation:
             }
 
         c = self.coupling_runs
-        return _clean(
+        return json_ready(
             {
                 "points": self.points,
                 "agree": self.agree,
@@ -308,12 +319,12 @@ def _first_crossing_factor(f: Callable[[float], float], lo=1e-4, hi=1e4, per_dec
     return math.exp(0.5 * (a + b))
 
 
-def _scaled(law: str, m: float, d: float, name: str, **kw) -> Callable[[float], float]:
-    """g ↦ ρ with parameter ``name`` of ``kw`` scaled by g."""
-    base = kw[name]
+def _scaled(loop: Loop, name: str) -> Callable[[float], float]:
+    """g ↦ ρ with parameter ``name`` of ``loop`` scaled by g."""
+    base = getattr(loop, name)
 
     def f(g: float) -> float:
-        return sa.spectral_radius(law, m, d, **{**kw, name: base * g})
+        return spectral_radius(dataclasses.replace(loop, **{name: base * g}))
 
     return f
 
@@ -368,8 +379,9 @@ def validation_points(
 
     def add(law, family, T, Mbar, K_P, K_D, d):
         lg = report.gains[law]
-        fc = _law_kw(law, lg.f_c[i])
-        rho = sa.spectral_radius(law, m, d, Mbar=Mbar, K_P=K_P, K_D=K_D, T=T, **fc)
+        rho = spectral_radius(
+            dataclasses.replace(lg.loop(i, m, d), Mbar=Mbar, K_P=K_P, K_D=K_D, T=T)
+        )
         vec = {k: np.array(getattr(lg, k), float) for k in ("Mbar", "K_P", "K_D")}
         vec["Mbar"][i], vec["K_P"][i], vec["K_D"][i] = Mbar, K_P, K_D
         if law == "dtde" and T != lg.T:  # the other DOFs keep their M̄' (what a user types)
@@ -377,10 +389,10 @@ def validation_points(
             vec["Mbar"][others] *= T / lg.T
         dvec = np.array(report.plant.d_linear, float)
         dvec[i] = d
-        rc = _coupled_rho(law, lg, report.plant.M, dvec, T=T, **vec)
+        rc = controlled_spectral_radius(dataclasses.replace(lg, T=T, **vec), report.plant.M, dvec)
         e14 = None
         if law == "dtde":
-            e14 = bool(np.max(np.abs(sa.eq14_roots(K_P, K_D, T))) < 1.0)
+            e14 = bool(np.max(np.abs(eq14_roots(K_P, K_D, T))) < 1.0)
         pts.append(
             ValidationPoint(
                 law=law,
@@ -394,7 +406,7 @@ def validation_points(
                 ratio=float(Mbar / m),
                 rho=rho,
                 rho_coupled=rc,
-                eq22_ok=bool(sa.eq22_ok(Mbar, m)),
+                eq22_ok=bool(eq22_ok(Mbar, m)),
                 eq14_ok=e14,
             )
         )
@@ -402,7 +414,7 @@ def validation_points(
     for law in laws:
         lg = report.gains[law]
         T0, Mb0, KP0, KD0 = lg.T, float(lg.Mbar[i]), float(lg.K_P[i]), float(lg.K_D[i])
-        fc = _law_kw(law, lg.f_c[i])
+        loop0 = lg.loop(i, m, d0)
         r0 = Mb0 / m
         if "mbar_T" in families:
             if T_factors is not None:
@@ -412,7 +424,7 @@ def validation_points(
             for T in (f * T0 for f in factors):
                 add(law, "mbar_T", T, Mb0, KP0, KD0, d0)
                 g = _first_crossing_factor(
-                    _scaled(law, m, d0, "Mbar", Mbar=Mb0, K_P=KP0, K_D=KD0, T=T, **fc),
+                    _scaled(dataclasses.replace(loop0, T=T), "Mbar"),
                     lo=1.0,
                     hi=max(1e2, 100.0 / max(r0, 1e-12)),
                 )
@@ -431,15 +443,13 @@ def validation_points(
                     add(law, "mbar_T", T, r * m, KP0, KD0, d0)
         if "gains" in families:
             for KD in (KD0 / 6.0, KD0, 10.0 * KD0) if law == "dtde" else (KD0,):
-                g = _first_crossing_factor(
-                    _scaled(law, m, d0, "K_P", Mbar=Mb0, K_P=KP0, K_D=KD, T=T0, **fc)
-                )
+                g = _first_crossing_factor(_scaled(dataclasses.replace(loop0, K_D=KD), "K_P"))
                 if math.isnan(g):
                     continue
                 for f in (0.5, 2.0):
                     add(law, "gains", T0, Mb0, KP0 * g * f, KD, d0)
         if "damping" in families:
-            dn = sa.min_damping(law, m, Mbar=Mb0, K_P=KP0, K_D=KD0, T=T0, **fc)
+            dn = min_damping(loop0)
             if math.isfinite(dn):
                 for f in (0.0, 0.5, 2.0) if dn > 0 else (0.0,):
                     add(law, "damping", T0, Mb0, KP0, KD0, f * dn)
@@ -524,8 +534,6 @@ def _point_scenario(report: StabilityReport, p: ValidationPoint) -> dict:
 
 def available_laws() -> dict[str, str]:
     """Laws whose controllers the scenario loader can build: ``{law: ""}`` or a reason."""
-    from ..scenarios.schema import controller_kinds
-
     kinds = controller_kinds()
     return {law: "" if law in kinds else "no controller of this kind is registered" for law in LAWS}
 
@@ -565,12 +573,8 @@ def run_validation(
     -------
     Validation
     """
-    from ..scenarios.loader import build, run_setup, validate
-    from ..sim.disturbances import NoDisturbance
-    from ..sim.references import WaypointTrajectory
-
-    duration = sa._positive("duration", duration)
-    kick = sa._positive("kick", kick)
+    duration = positive("duration", duration)
+    kick = positive("kick", kick)
     act = getattr(report.scenario, "actuation", None)
     sens = getattr(report.scenario, "sensing", None)
     if (act is not None and getattr(act, "kind", "direct") != "direct") or (
@@ -637,9 +641,7 @@ def plot_validation(validation: Validation, path: str | Path, *, dpi: int = 120)
     :func:`classify` (divergent runs that stopped early are drawn at the top).
     Agreement means the point lies in the lower-left or upper-right quadrant.
     """
-    from matplotlib.figure import Figure
-
-    from ..io import atomic_savefig
+    from matplotlib.figure import Figure  # plotting loads only when used
 
     fig = Figure(figsize=(7.8, 5.6), layout="constrained")
     ax = fig.add_subplot()
@@ -648,7 +650,7 @@ def plot_validation(validation: Validation, path: str | Path, *, dpi: int = 120)
     def sl(x):
         return math.copysign(math.log10(1.0 + abs(x) / 1e-3), x)
 
-    colors = {"dtde": "tab:blue", "tdc": "tab:orange", "tde": "tab:green"}
+    colors = {law: f"C{k}" for k, law in enumerate(LAWS)}  # the default colour cycle
     top = 0.0
     for r in runs:
         if math.isfinite(r.rate):
