@@ -6,7 +6,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-HELP = "hardware-in-the-loop: run a controller or a plant server over UDP"
+from . import ardusub
+
+HELP = "hardware-in-the-loop: a controller or a plant server over UDP, or ArduSub's SITL physics"
 
 DESCRIPTION = (
     "Run a scenario split in two processes that talk UDP (the wire protocol is in "
@@ -106,15 +108,7 @@ def register(subparsers) -> None:
         help="SCHED_FIFO priority when permitted (a message, and normal priority, when not)",
     )  # fmt: skip
     p.set_defaults(func=cmd_plant)
-    try:  # `uvms hil ardusub` (uvms.cli.ardusub: register(hil_subparsers), main(args))
-        from . import ardusub
-    except ImportError:
-        try:
-            from ..commands import ardusub  # its pre-restructuring home
-        except ImportError:
-            ardusub = None
-    if ardusub is not None and hasattr(ardusub, "register"):
-        ardusub.register(sub)
+    ardusub.register(sub)  # `uvms hil ardusub`: ArduSub's SITL physics (cli/ardusub.py)
     sp.set_defaults(func=lambda args: _no_sub(sp))
 
 

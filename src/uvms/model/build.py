@@ -157,6 +157,9 @@ class Tree:
     pin_q: tuple = field(repr=False)
     vperm: np.ndarray = field(repr=False)
     link_hydro: tuple = ()
+    #: (n,) joint position stops (rad or m; ±inf: none; the vehicle DOFs have none)
+    q_lower: np.ndarray | None = None
+    q_upper: np.ndarray | None = None
 
     @property
     def nb(self) -> int:
@@ -237,6 +240,11 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
     model.appendBodyToJoint(
         base, pin.Inertia(veh.mass, np.array(veh.r_g, float), I_cg), pin.SE3.Identity()
     )
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0 and foam.density > 0:  # issue 18: trim foam's mass
+        m_foam = foam.density * foam.volume  # a point mass at the foam's centre
+        inertia = pin.Inertia(m_foam, np.array(foam.position, float), np.zeros((3, 3)))
+        model.appendBodyToJoint(base, inertia, pin.SE3.Identity())
     vframe = model.addFrame(pin.Frame("vehicle", base, 0, pin.SE3.Identity(), pin.FrameType.BODY))
     cyl: dict = {}
     arm = spec.arm
@@ -401,6 +409,11 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         inertia_a[0] = np.array(veh.added_mass, float)
     buoy[0] = spec.buoyancy()
     bmom[0] = buoy[0] * np.array(veh.r_b, float)
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0:  # issue 18: the trim foam's buoyancy at its centre
+        b_foam = rho * g * foam.volume
+        buoy[0] += b_foam
+        bmom[0] += b_foam * np.array(foam.position, float)
     strips_b, strips_p, strips_d, strips_k = [], [], [], []
     link_hydro = []
     if arm is not None:
@@ -467,7 +480,8 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
             jd = arm.joint_damping.get(urdf_name, arm.joint_damping.get("default", 0.0))
             joint_damp[dof[b]] = jd if hydro else 0.0
             armature[dof[b]] = arm.armature.get(urdf_name, arm.armature.get("default", 0.0))
-    veh_lin = np.array(veh.linear_damping, float) if hydro else np.zeros((6, 6))
+    veh_lin = np.array(veh.linear_damping, float) + np.diag(veh.linear_damping_fill)
+    veh_lin = veh_lin if hydro else np.zeros((6, 6))
     veh_quad = np.array(veh.quadratic_damping, float) if hydro else np.zeros(6)
     ee_body, ee_off = 0, np.zeros(3)
     if arm is not None:
@@ -481,6 +495,7 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         fr = model.frames[model.getFrameId(ee_name)]
         ee_body = body_of.get(fr.parentJoint, 0)
         ee_off = np.array(fr.placement.translation)
+    q_lower, q_upper = _position_limits(model, joints, dof, n, arm)
     body_names = ["vehicle"] + [model.names[j] for j in joints[1:]]
     for name, arr in (("rigid inertia", inertia_rb), ("added mass", inertia_a)):
         if not np.all(np.isfinite(arr)):
@@ -522,4 +537,28 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         pin_q=tuple(pin_q),
         vperm=vperm,
         link_hydro=tuple(link_hydro),
+        q_lower=q_lower,
+        q_upper=q_upper,
     )
+
+
+def _position_limits(model, joints, dof, n: int, arm) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) position stops per DOF from the URDF limits Pinocchio read (issue 18).
+
+    Only one-coordinate joints (revolute with limits, prismatic) have them; a
+    continuous joint, a vehicle DOF or ``arm.position_limits = false`` gives ±inf.
+    """
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+    if arm is None or not arm.position_limits:
+        return lo, hi
+    lower = np.asarray(model.lowerPositionLimit, float)
+    upper = np.asarray(model.upperPositionLimit, float)
+    for b in range(1, len(joints)):
+        jm = model.joints[int(joints[b])]
+        if jm.nq != 1:
+            continue
+        a, c = float(lower[jm.idx_q]), float(upper[jm.idx_q])
+        if abs(a) < 1e300 and abs(c) < 1e300 and a < c:
+            lo[dof[b]], hi[dof[b]] = a, c
+    return lo, hi

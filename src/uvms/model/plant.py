@@ -274,8 +274,7 @@ class UVMS:
             from .spec import unit_direction
 
             out["thruster_direction"] = np.array([unit_direction(x.direction) for x in th])
-            out["thruster_f_min"] = np.array([x.f_min for x in th], float)
-            out["thruster_f_max"] = np.array([x.f_max for x in th], float)
+            out["thruster_f_min"], out["thruster_f_max"] = self.thrust_limits()
             out["thruster_names"] = tuple(x.name for x in th)
         return out
 
@@ -304,8 +303,9 @@ class UVMS:
 
     def thrust_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(f_min, f_max) per thruster, N."""
-        th = self._spec.thrusters
-        return np.array([t.f_min for t in th]), np.array([t.f_max for t in th])
+        from ..actuation.pwm import thruster_limits
+
+        return thruster_limits(self._spec)
 
     def wrench_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per vehicle axis, the least and greatest generalized force the thrusters give
@@ -335,6 +335,35 @@ class UVMS:
                 if drives.get(key) is not None:
                     out[k] = drives[key]
         return out
+
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position stops per DOF (rad or m), ±inf where there is none
+        (vehicle DOFs, continuous joints): the URDF's ``<limit lower upper>`` (issue 18)."""
+        t = self._tree
+        if t.q_lower is None:
+            return np.full(self.dof, -np.inf), np.full(self.dof, np.inf)
+        return np.array(t.q_lower, float), np.array(t.q_upper, float)
+
+    def apply_joint_stops(self, zeta, xi) -> bool:
+        """Python twin of the kernels' joint stops (in place; True if a stop acted).
+
+        A joint past its stop is put on it; a velocity into the stop is removed by
+        the impulse of least kinetic-energy change, ξ ← ξ − M⁻¹e_j ξ_j/(M⁻¹)_jj.
+        """
+        lo, hi = self.position_limits()
+        over, under = zeta > hi, zeta < lo
+        if not (over.any() or under.any()):
+            return False
+        zeta[over], zeta[under] = hi[over], lo[under]
+        Minv = np.linalg.inv(self.mass_matrix(zeta))
+        for _ in range(4):
+            into = ((zeta >= hi) & (xi > 0)) | ((zeta <= lo) & (xi < 0))
+            if not into.any():
+                break
+            for j in np.flatnonzero(into):
+                xi -= Minv[:, j] * (xi[j] / Minv[j, j])
+                xi[j] = 0.0
+        return True
 
     def generalized_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) per DOF: :meth:`wrench_limits` on the vehicle, ±:meth:`torque_limits` on
