@@ -414,10 +414,13 @@ ADDED_MASS_RATIO = 100.0
 
 
 def unit_direction(d) -> np.ndarray:
-    """``d / |d|`` without overflow for huge entries (scaled by max |d_i| first)."""
+    """``d / |d|``; entries so large that |d| overflows are scaled by max |d_i| first."""
     a = np.asarray(d, float)
-    a = a / np.abs(a).max()
-    return a / np.linalg.norm(a)
+    n = np.linalg.norm(a)
+    if not np.isfinite(n):
+        a = a / np.abs(a).max()
+        n = np.linalg.norm(a)
+    return a / n
 
 
 def _physical_bounds(m: ModelFile) -> None:
