@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, PhysicsError, ShapeError
-from . import kernels, reference
+from . import fk, kernels, reference
 from .build import Options, Tree, assemble
 
 
@@ -211,12 +211,17 @@ class UVMS:
         return pos[b] + R[b] @ self._tree.ee_offset
 
     def end_effector_positions(self, zetas: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`end_effector_position` over rows of ``zetas`` (N, n)."""
+        """:meth:`end_effector_position` of every row of ``zetas`` (N, n): (N, 3), m.
+
+        One vectorised pass over the bodies for all rows (:mod:`uvms.model.fk`),
+        not one kinematics call per row: a run's log has tens of thousands.
+        """
         zetas = np.asarray(zetas, dtype=float)
-        out = np.empty((len(zetas), 3))
-        for k, z in enumerate(zetas):
-            out[k] = self.end_effector_position(z)
-        return out
+        if zetas.size == 0:
+            return np.empty((0, 3))
+        if zetas.ndim != 2 or zetas.shape[1] != self.dof:
+            raise ShapeError(f"zetas must have shape (N, {self.dof}), got {zetas.shape}")
+        return fk.end_effector_positions(self._tree, zetas)
 
     def potential_energy(self, zeta) -> float:
         """Σ_b (B_b z_CB,b − W_b z_CG,b), J (NED: z is depth, so sinking lowers it)."""
