@@ -50,12 +50,13 @@ def atomic_write_json(path: Path, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, default=_jsonable, allow_nan=True) + "\n")
 
 
-def atomic_savez(path: Path, **arrays) -> None:
+def atomic_savez(path: Path, *, compress: bool = True, **arrays) -> None:
+    """``np.savez_compressed`` (or ``np.savez`` if not ``compress``) to ``path``, atomically."""
     path = Path(path)
     tmp = _tmp_in(path, ".npz")
     try:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
+            (np.savez_compressed if compress else np.savez)(fh, **arrays)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -19,17 +19,16 @@ def register(subparsers) -> None:
 
 
 def cmd_list(args) -> int:
-    from ..scenarios.loader import builtin_names, load_scenario
+    # the catalog reads names and descriptions without the loader (numba, Pinocchio)
+    from ..scenarios.catalog import builtin_names, description, gain_set_names
 
     if args.gains:
-        from ..studies.gainsets import gain_names, gain_path
-
-        for name in gain_names():
-            print(f"{name:<20} {load_scenario(gain_path(name)).description}")
+        for name in gain_set_names():
+            print(f"{name:<20} {description(name, gains=True)}")
         print("(use a name with `uvms compare --controllers`, or `uvms run NAME`; "
               "uvms tune regenerates them)", file=sys.stderr)  # fmt: skip
         return 0
     for name in builtin_names():
-        print(f"{name:<20} {load_scenario(name).description}")
+        print(f"{name:<20} {description(name)}")
     print("(the tuned gain sets for `uvms compare`: uvms list --gains)", file=sys.stderr)
     return 0

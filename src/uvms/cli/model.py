@@ -6,12 +6,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import ConfigError
 
 # Start-up time: `uvms` imports every verb module to build its parser, so the
-# machinery a verb runs is imported inside its functions.
+# machinery a verb runs is imported inside its functions (numpy too: it was
+# two thirds of `uvms --help`).
 
 HELP = """Models describe a UVMS by files: a TOML model file (vehicle in Fossen/SNAME
 notation, thrusters, drives, per-link hydrodynamics) and the arm's URDF. Built-in models
@@ -83,11 +82,15 @@ def cmd_check(args) -> int:
 
 
 def _fmt(x: float) -> str:
+    import numpy as np
+
     return f"{x:10.4g}" if np.isfinite(x) else "      none"
 
 
 def describe(plant) -> str:
     """The text of ``uvms model show``."""
+    import numpy as np
+
     spec, t = plant.spec, plant.tree
     nvv = len(plant.vehicle_axes)
     z0 = np.zeros(plant.dof)

@@ -258,7 +258,10 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
         arrays = trajectory_arrays(setup, result)
         meta = trajectory_meta(setup, result)
         arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
-        atomic_savez(out / "trajectory.npz", **arrays)
+        # stored, not deflated: deflate shrinks float logs by only about a third and was
+        # the largest cost after the loop (0.33 s CPU of paper-sim's run); the compact
+        # copy of the same columns is trajectory.parquet (zstd, byte-stream split)
+        atomic_savez(out / "trajectory.npz", compress=False, **arrays)
     write_parquet(out / "trajectory.parquet", arrays, meta)
     steady = scenario.analysis.steady_from
     if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure

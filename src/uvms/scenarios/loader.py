@@ -24,28 +24,11 @@ from ..errors import ConfigError, UnknownScenarioError
 from ..model import paper_from_params
 from ..model.params import DOF_NAMES, ArmParams, UVMSParams, VehicleParams
 from ..model.plant import UVMS
+from .catalog import BUILTIN, GAINS, builtin_names, gain_set_names
 from .schema import PLANT_DOFS, Scenario, controller_kinds, sensing_schema
 
-_BUILTIN = "uvms.scenarios.builtin"
-
-
-def builtin_names() -> list[str]:
-    """Names of the shipped scenarios."""
-    files = resources.files(_BUILTIN).iterdir()
-    return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
-
-
-_GAINS = "uvms.scenarios.gains"
-
-
-def gain_set_names() -> list[str]:
-    """Names of the shipped tuned gain sets (``uvms list --gains``), e.g. ``tuned-tdc-pool``.
-
-    Each is a complete scenario file in ``uvms/scenarios/gains/``; it loads by
-    name like a built-in scenario but is not listed among them.
-    """
-    files = resources.files(_GAINS).iterdir()
-    return sorted(f.name[:-5] for f in files if f.name.endswith(".toml"))
+# the names live in .catalog, which `uvms list` imports without this module
+_BUILTIN, _GAINS = BUILTIN, GAINS
 
 
 def gain_set_file(name: str) -> str | None:
