@@ -91,7 +91,8 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
 
     real(build(load_scenario("paper-sim")), duration=0.002)  # compiled in this process now
     said = []
-    for delay, expect in ((2.5, ["compiling kernels (first run only, about 10 s)"]), (0.0, [])):
+    line = r"compiling kernels \(first run only, about \d+ s(; the machine is busy .*)?; cached "
+    for delay, expect in ((2.5, [line]), (0.0, [])):
         said.clear()
 
         def slow_first(setup, _delay=delay, **kw):
@@ -107,7 +108,30 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
             figures=False,
             notify=said.append,
         )
-        assert said == expect
+        assert len(said) == len(expect)
+        assert all(re.match(pat, text) for pat, text in zip(expect, said, strict=True)), said
+
+
+def test_empty_kernel_cache_is_announced_at_once_with_an_estimate(monkeypatch, tmp_path):
+    """No cache index for the compiled loop: the line comes before the warm-up, not after 2 s;
+    the estimate grows with the load average per core and names the cache directory."""
+    import uvms.runs.run as runner
+
+    said = []
+    monkeypatch.setattr(runner, "_kernels_cached", lambda: False)
+    runner.run_scenario(
+        "paper-sim", tmp_path / "r",
+        ["simulation.duration=0.05", "trajectory.truncate=true", "analysis.steady_from=0"],
+        figures=False, notify=said.append,
+    )  # fmt: skip
+    assert len(said) == 1 and said[0].startswith("compiling kernels (first run only, about ")
+    assert runner.kernel_cache_dir() in said[0]
+    cores = runner.os.cpu_count() or 1
+    monkeypatch.setattr(runner.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert f"about {runner.COLD_COMPILE_CPU_S:.0f} s;" in runner.compile_estimate()
+    monkeypatch.setattr(runner.os, "getloadavg", lambda: (4.0 * cores, 0.0, 0.0))
+    busy = runner.compile_estimate()
+    assert f"about {4 * runner.COLD_COMPILE_CPU_S:.0f} s; the machine is busy (load" in busy
 
 
 def test_list_shows_scenarios_and_gains_separately(capsys):

@@ -13,6 +13,7 @@ marked incomplete.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 import threading
 import warnings
@@ -96,13 +97,60 @@ def check_memory(setup) -> int:
     )
 
 
+#: CPU seconds numba takes to compile the closed loop of ``paper-sim`` into an empty cache
+#: on a 2-core 2 GHz-class x86_64 (33 s measured, benchmarks/bench_loop.py "cold cache"
+#: row). The compiled loop carries every built-in compiled stage and both integrators,
+#: so the other scenarios take about as long.
+COLD_COMPILE_CPU_S = 35.0
+
+
+def compile_estimate(cpu_s: float = COLD_COMPILE_CPU_S) -> str:
+    """The "compiling kernels" line: ``cpu_s`` stretched by how busy the machine is.
+
+    Compilation runs on one core; with a load average above the core count
+    this process gets about cores / load of one, so the wall time grows by that.
+    """
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        load = 0.0
+    stretch = max(1.0, load / cores)
+    busy = f"; the machine is busy (load {load:.1f} on {cores} cores)" if stretch > 1.25 else ""
+    where = kernel_cache_dir()
+    cache = f"cached in {where} for later runs" if where else "cached for later runs"
+    return f"compiling kernels (first run only, about {cpu_s * stretch:.0f} s{busy}; {cache})"
+
+
+def kernel_cache_dir() -> str | None:
+    """Where numba caches the compiled loop (its ``__pycache__``, a user-wide cache
+    directory when that is not writable, or ``NUMBA_CACHE_DIR``), or None if unknown."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    return getattr(cache, "_cache_path", None)
+
+
+def _kernels_cached() -> bool:
+    """False if numba's cache has no index for the compiled loop at all (a first run)."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is None or os.path.exists(index)
+
+
 def _warm_up(setup, say: Callable[[str], None]) -> None:
     """Compile every kernel (numba caches them on disk after the first run), so that
     ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
-    second; if it takes over 2 s, they are being compiled, and the user is told."""
-    timer = threading.Timer(2.0, say, ["compiling kernels (first run only, about 10 s)"])
+    second. With no cache at all the user is told at once; otherwise if the
+    warm-up takes over 2 s (a new specialisation is being compiled)."""
+    timer = threading.Timer(2.0, lambda: say(compile_estimate()))
     timer.daemon = True
-    timer.start()
+    if _kernels_cached():
+        timer.start()
+    else:
+        say(compile_estimate())
     try:
         warm = run_setup(setup, duration=2 * setup.controller.T)
     finally:
