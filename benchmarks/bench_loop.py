@@ -13,13 +13,19 @@ Prints, in one run on one machine:
 * the wall time of the 200,000-step pool experiment, and the rate of the
   4,000-step bluerov2-alpha5 run (10 DOFs, RK4 x 20 substeps);
 * ``simulate_batch`` throughput with 1 and 2 threads;
-* the DTDE step latency from Python (median and p99, µs).
+* the DTDE step latency from Python (median and p99, µs);
+* time to result: ``uvms run paper-sim`` end to end in a fresh process
+  (``--no-figures`` and with figures, kernels cached; and once with an empty
+  ``NUMBA_CACHE_DIR``, i.e. a first run on a fresh install), ``uvms list`` and
+  ``uvms --help``, as medians of repeated runs; and the per-run overhead of
+  a 2-s sweep run beyond its loop (the sweep's own task, in one process).
 
 Every rate is given by wall time and by CPU time (``time.process_time``):
 the machine may be shared, so the load average is printed too.
 
     pip install -e ".[bench]"     # mujoco
     python benchmarks/bench_loop.py [--repeats 3] [--scenario paper-sim]
+    python benchmarks/bench_loop.py --only time-to-result [--cli-repeats 5] [--no-cold]
 """
 
 from __future__ import annotations
@@ -27,7 +33,13 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -237,11 +249,108 @@ def dtde_latency(scenario: str, n: int = 200_000) -> tuple[float, float]:
     return float(np.median(lat) / 1e3), float(np.percentile(lat, 99) / 1e3)
 
 
+# --- time to result ------------------------------------------------------------------
+
+
+def _child_cpu() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def cli_time(args: list[str], env: dict | None = None) -> tuple[float, float]:
+    """(wall, CPU) seconds of ``python -m uvms.cli ARGS`` in a fresh process."""
+    c0, w0 = _child_cpu(), time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "uvms.cli", *args], env=env,
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    wall, cpu = time.perf_counter() - w0, _child_cpu() - c0
+    if done.returncode != 0:
+        raise SystemExit(f"uvms {' '.join(args)} failed ({done.returncode}): {done.stderr}")
+    return wall, cpu
+
+
+def _median(rows) -> tuple[float, float]:
+    return float(np.median([r[0] for r in rows])), float(np.median([r[1] for r in rows]))
+
+
+def time_to_result(scenario: str, repeats: int, cold: bool) -> dict:
+    """Medians (wall, CPU) of end-to-end CLI commands, and one cold-cache run."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        run = ["run", scenario, "--out", f"{tmp}/r", "--overwrite", "--quiet"]
+        cli_time([*run, "--no-figures"])  # the kernels cached before the cached rows
+        out["help"] = _median([cli_time(["--help"]) for _ in range(repeats)])
+        out["list"] = _median([cli_time(["list"]) for _ in range(repeats)])
+        out["run"] = _median([cli_time([*run, "--no-figures"]) for _ in range(repeats)])
+        out["run_figures"] = _median([cli_time(run) for _ in range(repeats)])
+        if cold:  # a fresh install: numba's cache empty
+            env = dict(os.environ, NUMBA_CACHE_DIR=f"{tmp}/numba-cache")
+            out["cold"] = cli_time([*run, "--no-figures"], env=env)
+    return out
+
+
+SWEEP_SHORT = """
+scenario = "{scenario}"
+[set]
+"simulation.duration" = 2.0
+"trajectory.truncate" = true
+"analysis.steady_from" = 1.0
+"disturbance.onset" = 0.5
+[random]
+samples = {n}
+seed = 0
+"plant.vehicle.mass" = {{ scale = [0.9, 1.1] }}
+"""
+
+
+def sweep_overhead(scenario: str, n: int) -> tuple[float, float, float]:
+    """Medians over ``n`` 2-s sweep runs (one process, after a warm-up run) of the task's
+    wall time beyond its loop, its CPU time beyond the loop, and the loop's wall time, s."""
+    from uvms.studies.sweep import execute
+    from uvms.studies.sweep.spec import expand, load_spec
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "short.toml"
+        path.write_text(textwrap.dedent(SWEEP_SHORT.format(scenario=scenario, n=n + 1)))
+        spec, here = load_spec(path)
+        plan = expand(spec, here, str(path))
+        options = {"keep": spec.keep, "out": tmp}
+        execute.run_task(plan.base, plan.runs[0], options)  # kernels loaded in this process
+        rows = []
+        for run in plan.runs[1:]:
+            res = execute.run_task(plan.base, run, options)
+            assert res["status"] == "complete", res["message"]
+            loop = res["metrics"]["sim_wall_s"]
+            rows.append((res["wall_s"] - loop, res["cpu_s"] - loop, loop))
+    return tuple(float(np.median([r[k] for r in rows])) for k in range(3))
+
+
+def print_time_to_result(args) -> None:
+    tr = time_to_result(args.scenario, args.cli_repeats, not args.no_cold)
+    load = "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+    print(f"time to result (fresh processes, median of {args.cli_repeats}; wall s (CPU s)), "
+          f"{load}:")  # fmt: skip
+    for key, label in (("help", "uvms --help"), ("list", "uvms list"),
+                       ("run", f"uvms run {args.scenario} --no-figures, kernels cached"),
+                       ("run_figures", f"uvms run {args.scenario} (figures), kernels cached"),
+                       ("cold", f"uvms run {args.scenario} --no-figures, empty NUMBA_CACHE_DIR "
+                                "(first run, 1 run)")):  # fmt: skip
+        if key in tr:
+            print(f"  {label:<68} {tr[key][0]:7.2f}  ({tr[key][1]:6.2f})")
+    ow, oc, loop = sweep_overhead(args.scenario, args.sweep_runs)
+    print(f"sweep: per 2-s {args.scenario} run beyond its loop (median of {args.sweep_runs}): "
+          f"{ow * 1e3:.0f} ms wall ({oc * 1e3:.0f} ms CPU beyond the loop's wall); "
+          f"loop {loop * 1e3:.0f} ms")  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="paper-sim")
     ap.add_argument("--batch-runs", type=int, default=8, help="runs per batch (default 8)")
+    ap.add_argument("--cli-repeats", type=int, default=5, help="fresh processes per CLI row")
+    ap.add_argument("--sweep-runs", type=int, default=10, help="2-s runs for the sweep row")
+    ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache first run")
+    ap.add_argument("--only", choices=["time-to-result"], help="print only these rows")
     args = ap.parse_args()
     cpu_name = "?"
     try:
@@ -252,6 +361,10 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {cpu_name}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")  # fmt: skip
     print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+    if args.only == "time-to-result":
+        print_time_to_result(args)
+        print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+        return
     print("rates: steps/s by wall time  (by CPU time)")
     ours = {}
     for integ in ("semi_implicit_euler", "rk4"):
@@ -292,6 +405,7 @@ def main() -> None:
               f"{bw:>9,.0f} steps/s  ({bc:>9,.0f} per CPU-second){speed}")  # fmt: skip
     med, p99 = dtde_latency(args.scenario)
     print(f"DTDE step latency from Python: median {med:.2f} µs, p99 {p99:.2f} µs")
+    print_time_to_result(args)
     print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
 
 
