@@ -304,7 +304,7 @@ seed = 0
 
 def sweep_overhead(scenario: str, n: int) -> tuple[float, float, float]:
     """Medians over ``n`` 2-s sweep runs (one process, after a warm-up run) of the task's
-    wall time beyond its loop, its CPU time beyond the loop, and the loop's wall time, s."""
+    wall time beyond its loop's, the task's CPU time, and the loop's wall time, s."""
     from uvms.studies.sweep import execute
     from uvms.studies.sweep.spec import expand, load_spec
 
@@ -320,7 +320,7 @@ def sweep_overhead(scenario: str, n: int) -> tuple[float, float, float]:
             res = execute.run_task(plan.base, run, options)
             assert res["status"] == "complete", res["message"]
             loop = res["metrics"]["sim_wall_s"]
-            rows.append((res["wall_s"] - loop, res["cpu_s"] - loop, loop))
+            rows.append((res["wall_s"] - loop, res["cpu_s"], loop))
     return tuple(float(np.median([r[k] for r in rows])) for k in range(3))
 
 
@@ -338,8 +338,8 @@ def print_time_to_result(args) -> None:
             print(f"  {label:<68} {tr[key][0]:7.2f}  ({tr[key][1]:6.2f})")
     ow, oc, loop = sweep_overhead(args.scenario, args.sweep_runs)
     print(f"sweep: per 2-s {args.scenario} run beyond its loop (median of {args.sweep_runs}): "
-          f"{ow * 1e3:.0f} ms wall ({oc * 1e3:.0f} ms CPU beyond the loop's wall); "
-          f"loop {loop * 1e3:.0f} ms")  # fmt: skip
+          f"{ow * 1e3:.0f} ms wall; loop {loop * 1e3:.0f} ms wall; whole task "
+          f"{oc * 1e3:.0f} ms CPU")  # fmt: skip
 
 
 def main() -> None:

@@ -91,7 +91,7 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
 
     real(build(load_scenario("paper-sim")), duration=0.002)  # compiled in this process now
     said = []
-    line = r"compiling kernels \(first run only, about \d+ s(; the machine is busy .*)?; cached "
+    line = r"compiling kernels \(first run only, about \d+ s(, up to \d+ s on this busy .*)?; "
     for delay, expect in ((2.5, [line]), (0.0, [])):
         said.clear()
 
@@ -128,10 +128,11 @@ def test_empty_kernel_cache_is_announced_at_once_with_an_estimate(monkeypatch, t
     assert runner.kernel_cache_dir() in said[0]
     cores = runner.os.cpu_count() or 1
     monkeypatch.setattr(runner.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    assert f"about {runner.COLD_COMPILE_CPU_S:.0f} s;" in runner.compile_estimate()
+    est = f"about {runner.COLD_COMPILE_CPU_S:.0f} s"
+    assert f"{est};" in runner.compile_estimate()
     monkeypatch.setattr(runner.os, "getloadavg", lambda: (4.0 * cores, 0.0, 0.0))
     busy = runner.compile_estimate()
-    assert f"about {4 * runner.COLD_COMPILE_CPU_S:.0f} s; the machine is busy (load" in busy
+    assert f"{est}, up to {4 * runner.COLD_COMPILE_CPU_S:.0f} s on this busy machine (load" in busy
 
 
 def test_list_shows_scenarios_and_gains_separately(capsys):

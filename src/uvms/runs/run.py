@@ -105,21 +105,27 @@ COLD_COMPILE_CPU_S = 35.0
 
 
 def compile_estimate(cpu_s: float = COLD_COMPILE_CPU_S) -> str:
-    """The "compiling kernels" line: ``cpu_s`` stretched by how busy the machine is.
+    """The "compiling kernels" line: ``cpu_s`` on an idle machine, and a bound on a busy one.
 
-    Compilation runs on one core; with a load average above the core count
-    this process gets about cores / load of one, so the wall time grows by that.
+    Compilation runs on one core. With a load average above the core count
+    the process gets between about cores / load of a core (the bound given)
+    and a whole one: measured at load 10.5 on 2 cores, a cold compile of
+    32 s CPU took 76 s.
     """
     cores = os.cpu_count() or 1
     try:
         load = os.getloadavg()[0]
     except OSError:  # not available on this platform
         load = 0.0
-    stretch = max(1.0, load / cores)
-    busy = f"; the machine is busy (load {load:.1f} on {cores} cores)" if stretch > 1.25 else ""
+    stretch = load / cores
+    busy = (
+        f", up to {cpu_s * stretch:.0f} s on this busy machine (load {load:.1f} on {cores} cores)"
+        if stretch > 1.25
+        else ""
+    )
     where = kernel_cache_dir()
     cache = f"cached in {where} for later runs" if where else "cached for later runs"
-    return f"compiling kernels (first run only, about {cpu_s * stretch:.0f} s{busy}; {cache})"
+    return f"compiling kernels (first run only, about {cpu_s:.0f} s{busy}; {cache})"
 
 
 def kernel_cache_dir() -> str | None:
