@@ -90,6 +90,8 @@ def test_first_run_says_it_is_compiling(monkeypatch, tmp_path):
     from uvms.scenarios.loader import build, load_scenario
 
     real(build(load_scenario("paper-sim")), duration=0.002)  # compiled in this process now
+    # an idle machine: the 2-s threshold is stretched by the load average per core
+    monkeypatch.setattr(runner.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     said = []
     line = r"compiling kernels \(first run only, about \d+ s(, up to \d+ s on this busy .*)?; "
     for delay, expect in ((2.5, [line]), (0.0, [])):

@@ -50,13 +50,23 @@ def atomic_write_json(path: Path, data) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, default=_jsonable, allow_nan=True) + "\n")
 
 
-def atomic_savez(path: Path, *, compress: bool = True, **arrays) -> None:
-    """``np.savez_compressed`` (or ``np.savez`` if not ``compress``) to ``path``, atomically."""
+def atomic_savez(path: Path, *, level: int | None = None, **arrays) -> None:
+    """An ``.npz`` of ``arrays`` (deflated, as ``np.savez_compressed``), atomically.
+
+    ``level``: zlib compression level 1–9 (None: zlib's default, 6, as numpy's);
+    0 stores the arrays uncompressed. ``np.load`` reads every level alike.
+    """
+    import zipfile
+
     path = Path(path)
     tmp = _tmp_in(path, ".npz")
+    method = zipfile.ZIP_STORED if level == 0 else zipfile.ZIP_DEFLATED
     try:
-        with open(tmp, "wb") as fh:
-            (np.savez_compressed if compress else np.savez)(fh, **arrays)
+        with open(tmp, "wb") as fh, zipfile.ZipFile(fh, "w", compression=method,
+                                                    compresslevel=level or None) as zf:  # fmt: skip
+            for key, value in arrays.items():
+                with zf.open(f"{key}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

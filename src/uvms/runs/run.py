@@ -150,8 +150,13 @@ def _warm_up(setup, say: Callable[[str], None]) -> None:
     """Compile every kernel (numba caches them on disk after the first run), so that
     ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
     second. With no cache at all the user is told at once; otherwise if the
-    warm-up takes over 2 s (a new specialisation is being compiled)."""
-    timer = threading.Timer(2.0, lambda: say(compile_estimate()))
+    warm-up takes over 2 s (a new specialisation is being compiled), stretched by
+    the load average per core (loading alone took over 2 s at load 10 on 2 cores)."""
+    try:
+        stretch = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:  # not available on this platform
+        stretch = 1.0
+    timer = threading.Timer(2.0 * stretch, lambda: say(compile_estimate()))
     timer.daemon = True
     if _kernels_cached():
         timer.start()
@@ -307,16 +312,35 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
     if result.info.get("interrupted"):
         say("saving partial results… (Ctrl-C again to abort)")
     rd.update(message=result.message, steps=result.steps)
-    # the trajectory first, and shielded: a second Ctrl-C cannot lose it
+    # the trajectory first, and shielded: a second Ctrl-C cannot lose it. Deflating the
+    # npz (0.3 s CPU for paper-sim, 3 s for the pool experiment) runs in a thread beside
+    # the Parquet file, metrics and figures: zlib releases the GIL. Level 1 (the size of
+    # level 6 within 1 % here) at two thirds of level 6's time.
     with deferred_sigint():
         arrays = trajectory_arrays(setup, result)
         meta = trajectory_meta(setup, result)
         arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
-        # stored, not deflated: deflate shrinks float logs by only about a third and was
-        # the largest cost after the loop (0.33 s CPU of paper-sim's run); the compact
-        # copy of the same columns is trajectory.parquet (zstd, byte-stream split)
-        atomic_savez(out / "trajectory.npz", compress=False, **arrays)
-    write_parquet(out / "trajectory.parquet", arrays, meta)
+        npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
+    try:
+        write_parquet(out / "trajectory.parquet", arrays, meta)
+        metrics = _metrics(setup, result, warn_msgs)
+        atomic_write_json(out / "metrics.json", metrics)
+        if figures and result.rows > 1:
+            _figures(setup, result, out, scenario.analysis.steady_from)
+    finally:
+        with deferred_sigint():  # whatever ended the block, the trajectory file is whole
+            npz.wait()
+    if result.info.get("interrupted"):
+        status = "interrupted"
+    else:
+        status = "complete" if result.success else "failed"
+    rd.finish(status, result.message)
+    return RunOutput(out, result, metrics, warn_msgs)
+
+
+def _metrics(setup, result, warn_msgs) -> dict:
+    """``metrics.json`` of a finished (or interrupted) run, paper tables included."""
+    scenario = setup.scenario
     steady = scenario.analysis.steady_from
     if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure
         metrics = _no_metrics(setup, result, steady)
@@ -337,15 +361,28 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
             "experiment could measure it; ee_rms_m/ee_max_m include the vehicle's x, y drift"
         )
         metrics["printed_tables"] = [format_tables(t2, t3)]
-    atomic_write_json(out / "metrics.json", metrics)
-    if figures and result.rows > 1:
-        _figures(setup, result, out, steady)
-    if result.info.get("interrupted"):
-        status = "interrupted"
-    else:
-        status = "complete" if result.success else "failed"
-    rd.finish(status, result.message)
-    return RunOutput(out, result, metrics, warn_msgs)
+    return metrics
+
+
+class _Background(threading.Thread):
+    """``fn(*args, **kwargs)`` in a thread; :meth:`wait` joins it and re-raises its error."""
+
+    def __init__(self, fn, *args, **kwargs):
+        super().__init__(name="uvms-writer")
+        self._call, self._error = (fn, args, kwargs), None
+        self.start()
+
+    def run(self) -> None:
+        fn, args, kwargs = self._call
+        try:
+            fn(*args, **kwargs)
+        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
+            self._error = exc
+
+    def wait(self) -> None:
+        self.join()
+        if self._error is not None:
+            raise self._error
 
 
 def _no_metrics(setup, result, steady_from: float) -> dict:
