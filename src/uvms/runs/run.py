@@ -312,10 +312,10 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
     if result.info.get("interrupted"):
         say("saving partial results… (Ctrl-C again to abort)")
     rd.update(message=result.message, steps=result.steps)
-    # the trajectory first, and shielded: a second Ctrl-C cannot lose it. Deflating the
-    # npz (0.3 s CPU for paper-sim, 3 s for the pool experiment) runs in a thread beside
-    # the Parquet file, metrics and figures: zlib releases the GIL. Level 1 (the size of
-    # level 6 within 1 % here) at two thirds of level 6's time.
+    # the trajectory first, and shielded: a second Ctrl-C cannot lose it. Deflating the npz
+    # (0.36 s CPU for paper-sim's 11 MB of arrays, in proportion for longer logs) runs in a
+    # thread beside the Parquet file, metrics and figures: zlib releases the GIL. Level 1:
+    # 1-2 % larger files than level 6 (paper-sim 7.30 vs 7.24 MB, pool 83 vs 82 MB), 3/4 the time.
     with deferred_sigint():
         arrays = trajectory_arrays(setup, result)
         meta = trajectory_meta(setup, result)
