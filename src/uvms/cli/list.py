@@ -19,8 +19,8 @@ def register(subparsers) -> None:
 
 
 def cmd_list(args) -> int:
-    # the catalog reads names and descriptions without the loader (numba, Pinocchio)
-    from ..scenarios.catalog import builtin_names, description, gain_set_names
+    # names and descriptions without the loader (which imports numba and Pinocchio)
+    from ..scenarios.gain_sets import builtin_names, description, gain_set_names
 
     if args.gains:
         for name in gain_set_names():

@@ -15,7 +15,11 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ..errors import PhysicsError
+from ..framework.forms import SENS_POOL, PoolSensingArrays, plain_form
+from ..framework.specs import SensingSpec
 from .base import Sensing
+from .config import SensingConfig
 from .sensors import FilteredDifference, PoolSensors
 
 
@@ -160,8 +164,6 @@ class PoolSensing(Sensing):
         self._res = np.where(sensors.resolution > 0, sensors.resolution, 1.0)
         self._inv_res = 1.0 / self._res
         if not (0.0 <= float(dropout_rate) < 1.0):
-            from ..errors import PhysicsError
-
             raise PhysicsError(f"dropout_rate must be in [0, 1), got {dropout_rate!r}")
         self.dropout_rate = float(dropout_rate)
 
@@ -183,8 +185,6 @@ class PoolSensing(Sensing):
         or an overridden ``measure``)."""
         if not self.compiled or type(self).measure is not PoolSensing.measure:
             return None
-        from ..sim.compiled import SENS_POOL, plain_form
-
         return plain_form(SENS_POOL)
 
     def compiled_arrays(self, state):
@@ -196,20 +196,24 @@ class PoolSensing(Sensing):
         drop = state.drop if has_drop else np.zeros((0, self.idx.size), dtype=np.bool_)
         if vs.gap.shape != vs.prev.shape:
             vs.gap = np.zeros(vs.prev.shape)
-        return (si, ss.block, np.array(self._res, float), np.array(self._inv_res, float),
-                self.idx.astype(np.int64), self.sensors.measured.astype(np.int64), ss.last_valid,
-                vs.prev, vs.v, np.array(self.velocity.a, float), np.array(self.velocity._b, float),
-                vs.gap, np.ascontiguousarray(drop, dtype=np.bool_), state.xi)  # fmt: skip
+        return PoolSensingArrays(
+            si=si, block=ss.block, res=np.array(self._res, float),
+            inv_res=np.array(self._inv_res, float), idx=self.idx.astype(np.int64),
+            measured=self.sensors.measured.astype(np.int64), last_valid=ss.last_valid,
+            prev=vs.prev, v=vs.v, a=np.array(self.velocity.a, float),
+            b=np.array(self.velocity._b, float), gap=vs.gap,
+            drop=np.ascontiguousarray(drop, dtype=np.bool_), xm=state.xi,
+        )  # fmt: skip
 
     def compiled_refill(self, state, arrays, k):
         """Draw the noise block that starts at sample k; returns the updated ``arrays``."""
         self.sensors._refill(state.sensors, k)
-        arrays[0][2] = k
-        return (arrays[0], state.sensors.block, *arrays[2:])
+        arrays.si[2] = k
+        return arrays._replace(block=state.sensors.block)
 
     def compiled_done(self, state, arrays):
         """Write the compiled loop's counters back into ``state``."""
-        si = arrays[0]
+        si = arrays.si
         state.dropouts = int(si[3])
         state.velocity.started = bool(si[0])
         state.velocity.any_gap = bool(si[1])
@@ -246,3 +250,28 @@ class PoolSensing(Sensing):
 
     def n_dropouts(self, state):
         return state.dropouts
+
+
+def build(cfg, T: float, plant=None) -> PoolSensing:
+    """The pool sensors of a ``[sensing] kind = "pool"`` table (:class:`SensingConfig`)."""
+    sensors = PoolSensors(
+        T,
+        depth_accuracy=cfg.depth_accuracy,
+        compass_accuracy=np.deg2rad(cfg.compass_accuracy_deg),
+        encoder_resolution=np.deg2rad(cfg.encoder_resolution_deg),
+        noise_scale=cfg.noise_scale,
+        depth_rate_hz=cfg.depth_rate_hz,
+        compass_rate_hz=cfg.compass_rate_hz,
+    )
+    velocity = FilteredDifference(T, cutoff_hz=np.asarray(cfg.velocity_cutoff_hz), n=7)
+    return PoolSensing(sensors, velocity, dropout_rate=cfg.dropout_rate)
+
+
+SPEC = SensingSpec(
+    kind="pool",
+    config=SensingConfig,
+    build=build,
+    summary="the pool experiment's sensors (Section V.A): noisy z, psi, q; estimated velocities",
+    compiled_code=SENS_POOL,
+    paper_plant_only=True,
+)
