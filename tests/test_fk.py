@@ -1,10 +1,10 @@
-"""The vectorised end-effector pass (uvms.model.fk) equals the per-state kinematics.
+"""The log's end-effector pass equals the per-state kinematics, bit for bit.
 
-``UVMS.end_effector_positions`` (one numpy pass over all rows) is held to
-``UVMS.end_effector_position`` (the compiled kinematics kernel, one state at a
-time; itself held to Pinocchio in test_model_generic.py) at every logged step
-of real runs and on random trees with revolute, continuous, prismatic and
-fixed joints under 4- and 6-DOF vehicles.
+``UVMS.end_effector_positions`` (work arrays allocated once for all rows) is
+held to ``UVMS.end_effector_position`` (one state at a time; itself held to
+Pinocchio in test_model_generic.py) exactly, at every logged step of real runs
+and on random trees with revolute, continuous, prismatic and fixed joints under
+4- and 6-DOF vehicles: the run records of test_behaviour_golden.py hash them.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ def test_every_logged_step_equals_end_effector_position(scenario, duration):
     for zetas in (r.zeta, r.zeta_d):
         fast = setup.plant.end_effector_positions(zetas)
         assert fast.shape == (r.rows, 3)
-        np.testing.assert_allclose(fast, per_row(setup.plant, zetas), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(fast, per_row(setup.plant, zetas))
 
 
 cases = st.tuples(st.integers(0, 2**31), st.sampled_from(["4dof", "6dof"]), st.integers(1, 6))
@@ -51,9 +51,7 @@ def test_random_trees_equal_end_effector_position(case):
     plant, _, _ = random_plant(rng, dofs, n_links, Options(hydrodynamics=False))
     zetas = rng.uniform(-1.5, 1.5, (50, plant.dof))
     zetas[:, :3] *= 10.0  # vehicle positions of metres
-    np.testing.assert_allclose(
-        plant.end_effector_positions(zetas), per_row(plant, zetas), rtol=0, atol=1e-12
-    )
+    np.testing.assert_array_equal(plant.end_effector_positions(zetas), per_row(plant, zetas))
 
 
 def test_shapes(plant):

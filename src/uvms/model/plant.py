@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError, PhysicsError, ShapeError
-from . import fk, kernels, reference
+from . import kernels, reference
 from .build import Options, Tree, assemble
 
 
@@ -213,15 +213,27 @@ class UVMS:
     def end_effector_positions(self, zetas: np.ndarray) -> np.ndarray:
         """:meth:`end_effector_position` of every row of ``zetas`` (N, n): (N, 3), m.
 
-        One vectorised pass over the bodies for all rows (:mod:`uvms.model.fk`),
-        not one kinematics call per row: a run's log has tens of thousands.
+        The same compiled kinematics pass and the same arithmetic per row as
+        :meth:`end_effector_position`, so the values are bit-for-bit the same
+        (the run records in ``tests/test_behaviour_golden.py`` hash them), with
+        the work arrays allocated once rather than per row: a run's log has
+        tens of thousands of rows.
         """
         zetas = np.asarray(zetas, dtype=float)
         if zetas.size == 0:
             return np.empty((0, 3))
         if zetas.ndim != 2 or zetas.shape[1] != self.dof:
             raise ShapeError(f"zetas must have shape (N, {self.dof}), got {zetas.shape}")
-        return fk.end_effector_positions(self._tree, zetas)
+        nb_, n = self._tree.nb, self.dof
+        R, pos = np.empty((nb_, 3, 3)), np.empty((nb_, 3))
+        V, C, J = np.empty((nb_, 6)), np.empty((nb_, 6)), np.empty((nb_, 6, n))
+        xi0, packed, kin = np.zeros(n), self._packed, kernels.kinematics
+        b, off = self._tree.ee_body, self._tree.ee_offset
+        out = np.empty((len(zetas), 3))
+        for k in range(len(zetas)):
+            kin(zetas[k], xi0, packed, R, pos, V, C, J)
+            out[k] = pos[b] + R[b] @ off
+        return out
 
     def potential_energy(self, zeta) -> float:
         """Σ_b (B_b z_CB,b − W_b z_CG,b), J (NED: z is depth, so sinking lowers it)."""
