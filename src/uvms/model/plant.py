@@ -211,11 +211,28 @@ class UVMS:
         return pos[b] + R[b] @ self._tree.ee_offset
 
     def end_effector_positions(self, zetas: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`end_effector_position` over rows of ``zetas`` (N, n)."""
+        """:meth:`end_effector_position` of every row of ``zetas`` (N, n): (N, 3), m.
+
+        The same compiled kinematics pass and the same arithmetic per row as
+        :meth:`end_effector_position`, so the values are bit-for-bit the same
+        (the run records in ``tests/test_behaviour_golden.py`` hash them), with
+        the work arrays allocated once rather than per row: a run's log has
+        tens of thousands of rows.
+        """
         zetas = np.asarray(zetas, dtype=float)
+        if zetas.size == 0:
+            return np.empty((0, 3))
+        if zetas.ndim != 2 or zetas.shape[1] != self.dof:
+            raise ShapeError(f"zetas must have shape (N, {self.dof}), got {zetas.shape}")
+        nb_, n = self._tree.nb, self.dof
+        R, pos = np.empty((nb_, 3, 3)), np.empty((nb_, 3))
+        V, C, J = np.empty((nb_, 6)), np.empty((nb_, 6)), np.empty((nb_, 6, n))
+        xi0, packed, kin = np.zeros(n), self._packed, kernels.kinematics
+        b, off = self._tree.ee_body, self._tree.ee_offset
         out = np.empty((len(zetas), 3))
-        for k, z in enumerate(zetas):
-            out[k] = self.end_effector_position(z)
+        for k in range(len(zetas)):
+            kin(zetas[k], xi0, packed, R, pos, V, C, J)
+            out[k] = pos[b] + R[b] @ off
         return out
 
     def potential_energy(self, zeta) -> float:

@@ -13,6 +13,7 @@ marked incomplete.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 import threading
 import warnings
@@ -98,13 +99,71 @@ def check_memory(setup) -> int:
     )
 
 
+#: CPU seconds numba takes to compile the closed loop of ``paper-sim`` into an empty cache
+#: on a 2-core 2 GHz-class x86_64 (33 s measured, benchmarks/bench_loop.py "cold cache"
+#: row). The compiled loop carries every built-in compiled stage and both integrators,
+#: so the other scenarios take about as long.
+COLD_COMPILE_CPU_S = 35.0
+
+
+def compile_estimate(cpu_s: float = COLD_COMPILE_CPU_S) -> str:
+    """The "compiling kernels" line: ``cpu_s`` on an idle machine, and a bound on a busy one.
+
+    Compilation runs on one core. With a load average above the core count
+    the process gets between about cores / load of a core (the bound given)
+    and a whole one: measured at load 10.5 on 2 cores, a cold compile of
+    32 s CPU took 76 s.
+    """
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        load = 0.0
+    stretch = load / cores
+    busy = (
+        f", up to {cpu_s * stretch:.0f} s on this busy machine (load {load:.1f} on {cores} cores)"
+        if stretch > 1.25
+        else ""
+    )
+    where = kernel_cache_dir()
+    cache = f"cached in {where} for later runs" if where else "cached for later runs"
+    return f"compiling kernels (first run only, about {cpu_s:.0f} s{busy}; {cache})"
+
+
+def kernel_cache_dir() -> str | None:
+    """Where numba caches the compiled loop (its ``__pycache__``, a user-wide cache
+    directory when that is not writable, or ``NUMBA_CACHE_DIR``), or None if unknown."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    return getattr(cache, "_cache_path", None)
+
+
+def _kernels_cached() -> bool:
+    """False if numba's cache has no index for the compiled loop at all (a first run)."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is None or os.path.exists(index)
+
+
 def _warm_up(setup, say: Callable[[str], None]) -> None:
     """Compile every kernel (numba caches them on disk after the first run), so that
     ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
-    second; if it takes over 2 s, they are being compiled, and the user is told."""
-    timer = threading.Timer(2.0, say, ["compiling kernels (first run only, about 10 s)"])
+    second. With no cache at all the user is told at once; otherwise if the
+    warm-up takes over 2 s (a new specialisation is being compiled), stretched by
+    the load average per core (loading alone took over 2 s at load 10 on 2 cores)."""
+    try:
+        stretch = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:  # not available on this platform
+        stretch = 1.0
+    timer = threading.Timer(2.0 * stretch, lambda: say(compile_estimate()))
     timer.daemon = True
-    timer.start()
+    if _kernels_cached():
+        timer.start()
+    else:
+        say(compile_estimate())
     try:
         warm = run_setup(setup, duration=2 * setup.controller.T)
     finally:
@@ -288,13 +347,35 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
     if result.info.get("interrupted"):
         say("saving partial results… (Ctrl-C again to abort)")
     rd.update(message=result.message, steps=result.steps)
-    # the trajectory first, and shielded: a second Ctrl-C cannot lose it
+    # the trajectory first, and shielded: a second Ctrl-C cannot lose it. Deflating the npz
+    # (0.36 s CPU for paper-sim's 11 MB of arrays, in proportion for longer logs) runs in a
+    # thread beside the Parquet file, metrics and figures: zlib releases the GIL. Level 1:
+    # 1-2 % larger files than level 6 (paper-sim 7.30 vs 7.24 MB, pool 83 vs 82 MB), 3/4 the time.
     with deferred_sigint():
         arrays = trajectory_arrays(setup, result)
         meta = trajectory_meta(setup, result)
         arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
-        atomic_savez(out / "trajectory.npz", **arrays)
-    write_parquet(out / "trajectory.parquet", arrays, meta)
+        npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
+    try:
+        write_parquet(out / "trajectory.parquet", arrays, meta)
+        metrics = _metrics(setup, result, warn_msgs)
+        atomic_write_json(out / "metrics.json", metrics)
+        if figures and result.rows > 1:
+            _figures(setup, result, out, scenario.analysis.steady_from)
+    finally:
+        with deferred_sigint():  # whatever ended the block, the trajectory file is whole
+            npz.wait()
+    if result.info.get("interrupted"):
+        status = "interrupted"
+    else:
+        status = "complete" if result.success else "failed"
+    rd.finish(status, result.message)
+    return RunOutput(out, result, metrics, warn_msgs)
+
+
+def _metrics(setup, result, warn_msgs) -> dict:
+    """``metrics.json`` of a finished (or interrupted) run, paper tables included."""
+    scenario = setup.scenario
     steady = scenario.analysis.steady_from
     if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure
         metrics = _no_metrics(setup, result, steady)
@@ -316,15 +397,28 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
             "experiment could measure it; ee_rms_m/ee_max_m include the vehicle's x, y drift"
         )
         metrics["printed_tables"] = [format_tables(t2, t3)]
-    atomic_write_json(out / "metrics.json", metrics)
-    if figures and result.rows > 1:
-        _figures(setup, result, out, steady)
-    if result.info.get("interrupted"):
-        status = "interrupted"
-    else:
-        status = "complete" if result.success else "failed"
-    rd.finish(status, result.message)
-    return RunOutput(out, result, metrics, warn_msgs)
+    return metrics
+
+
+class _Background(threading.Thread):
+    """``fn(*args, **kwargs)`` in a thread; :meth:`wait` joins it and re-raises its error."""
+
+    def __init__(self, fn, *args, **kwargs):
+        super().__init__(name="uvms-writer")
+        self._call, self._error = (fn, args, kwargs), None
+        self.start()
+
+    def run(self) -> None:
+        fn, args, kwargs = self._call
+        try:
+            fn(*args, **kwargs)
+        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
+            self._error = exc
+
+    def wait(self) -> None:
+        self.join()
+        if self._error is not None:
+            raise self._error
 
 
 #: a first command this many times the actuator limit saturates it beyond doubt
