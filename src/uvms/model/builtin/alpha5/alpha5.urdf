@@ -4,26 +4,34 @@
   published numbers. Sources (full table: docs/models/bluerov2-alpha5.md):
 
   [K] Kinematics - joint origins, axes, ranges, effort/velocity limits, collision cylinders
-      (radius 0.020 m and lengths): Reach Robotics' own description of the arm,
+      (radius 0.020 m and lengths, except link_e's, see [M]): Reach Robotics' own
+      description of the arm (no masses or inertias),
       github.com/Reach-Robotics/reach_robotics_sdk, ROS2/bpl_alpha_description/urdf/
       alpha_5.urdf.xacro and end_effectors/standard_jaws.urdf.xacro (commit 9467034).
   [M] Link masses 0.341 / 0.194 / 0.429 / 0.115 / 0.200 kg (sum 1.279 kg, against the
-      1.3 kg in air Reach Robotics publishes for the Alpha 5): the Alpha 5 description of
-      the Oregon State RDML driver, github.com/Robotic-Decision-Making-Lab/alpha,
-      alpha_description/xacro/alpha.urdf.xacro (commit 1625a6f), used with a BlueROV2 in
-      Kolano, Palmer & Davidson, "The Coupling Effect", arXiv:2209.13577.
-  [C] Centres of mass and inertias are NOT published: each link is a uniform solid
-      cylinder of radius r = 0.020 m [K] and the length below, mass from [M], CoM at the
-      cylinder centre; I_axial = m r^2/2, I_transverse = m (3 r^2 + L^2)/12 (computed for
-      this file, tests/test_bluerov_model.py recomputes them).
+      1.3 kg in air Reach Robotics publishes for the Alpha 5) and link_e's 0.033 m
+      cylinder: the Alpha 5 description of the Oregon State RDML driver,
+      github.com/Robotic-Decision-Making-Lab/alpha, alpha_description/xacro/
+      alpha.urdf.xacro (commit 1625a6f), used with a BlueROV2 in Kolano, Palmer &
+      Davidson, "The Coupling Effect", arXiv:2209.13577. In [M] 0.200 kg is the RS1 wrist
+      (m1_link) alone; [M]'s end_effectors/standard_jaws.urdf.xacro gives the jaws a
+      further 0.133 kg (0.023 + 2 x 0.055), which this file does NOT carry (open item,
+      docs/models/bluerov2-alpha5.md "Re-check"; with them the arm is 1.412 kg, the total
+      edxmorgan/uvms-simulator also has, with 0.333 kg in its wrist link).
+  [C] Centres of mass and inertias: no measured values are published. Each link is a
+      uniform solid cylinder of radius r = 0.020 m [K] and the length below, mass from
+      [M], CoM at the cylinder centre; I_axial = m r^2/2, I_transverse = m (3 r^2 + L^2)/12
+      (computed for this file, tests/test_bluerov_model.py recomputes them). [M] publishes
+      cylinder inertias of the same form; base, link_e and link_c agree with them, link_d
+      and link_b do not (lengths differ; see the docs).
 
   Choices made here (not in the sources):
   * The base housing (M3 inline) lies along -z behind joint E, i.e. in line with the E
     axis as on the real arm; Reach's collision cylinder for it lies along x, which does not
     match the inline base (the base's mass is fixed to the vehicle either way).
-  * Jaws: LOCKED. The standard jaws' mass is lumped into link_b ([M] gives one mass for
-    the RS1 wrist + jaws module); the push rod (prismatic axis_a, [K]) carries no mass and
-    is locked closed by the model file (arm.lock = ["axis_a"]).
+  * Jaws: LOCKED and massless. link_b carries [M]'s RS1 wrist mass only (see [M] above:
+    the jaws' 0.133 kg is not included); the push rod (prismatic axis_a, [K]) carries no
+    mass and is locked closed by the model file (arm.lock = ["axis_a"]).
   * ee_link is the fingertip: jaws base 0.09975 m along link_b's z [K], the fingers'
     pivot 0.0069 m further and their 0.09 m collision boxes [K].
 -->
@@ -51,7 +59,8 @@
     <limit lower="0.0" upper="6.3" effort="9.0" velocity="0.5"/>
   </joint>
 
-  <!-- M2-1-1 (E to D): m = 0.194 kg [M]; cylinder L = 0.033 m, the E-D offset along z [K] [C] -->
+  <!-- M2-1-1 (E to D): m = 0.194 kg [M]; cylinder L = 0.033 m at z 0.0165, joint E to D, as [M]
+       ([K]'s collision cylinder is 0.066 m centred on joint E) [C] -->
   <link name="link_e">
     <inertial>
       <origin xyz="0 0 0.0165" rpy="0 0 0"/>
@@ -117,7 +126,8 @@
     <limit lower="0.0" upper="6.2" effort="9.0" velocity="0.5"/>
   </joint>
 
-  <!-- RS1 wrist + standard jaws (lumped): m = 0.200 kg [M]; cylinder L = 0.10975 m at z 0.054875 [K] [C] -->
+  <!-- RS1 wrist: m = 0.200 kg, [M]'s wrist alone (its jaws' 0.133 kg not included, open);
+       cylinder L = 0.10975 m at z 0.054875 [K] [C] -->
   <link name="link_b">
     <inertial>
       <origin xyz="0 0 0.054875" rpy="0 0 0"/>
