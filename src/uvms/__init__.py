@@ -5,7 +5,11 @@ The Python API (see README.md): :func:`load_scenario`, :func:`replace`,
 Everything loads lazily, so ``import uvms`` stays fast.
 """
 
+from ._jit_cache import configure as _configure_jit_cache
 from ._version import __version__
+
+# before any kernel module imports numba: a cache keyed by the kernels' source
+_configure_jit_cache()
 
 __all__ = ["SimResult", "__version__", "load_scenario", "replace", "run", "simulate"]
 
