@@ -67,3 +67,24 @@ def test_batch_rejects_python_controller(paper):
                                               paper.reference)], duration=0.1)  # fmt: skip
     with pytest.raises(ConfigError, match="threads"):
         simulate_batch(paper.plant, [BatchRun(c, paper.reference)], duration=0.1, threads=0)
+
+
+def test_batch_of_ctc_with_own_models_equals_single_runs():
+    # each run's CTC evaluates its own model (different model-error factors) in the batch
+    from uvms.control.ctc import CTC, model_with_error
+
+    setup = build(load_scenario("tuned-ctc"))
+    c = setup.controller
+    models = [model_with_error(setup.plant, added_mass=f, damping=2 - f) for f in (1, 1.3, 0.7)]
+    ctcs = [CTC(c.T, m, c.K_P, c.K_D, n=9) for m in models]
+    runs = [BatchRun(x, setup.reference, xi0=np.full(9, 0.02)) for x in ctcs]
+    batch = simulate_batch(setup.plant, runs, duration=0.5, integrator="rk4", threads=2)
+    finals = []
+    for run, b in zip(runs, batch, strict=True):
+        a = simulate(setup.plant, run.controller, run.reference, xi0=run.xi0, duration=0.5,
+                     integrator="rk4", loop="python")  # fmt: skip
+        assert a.success and b.success
+        for f in FIELDS:
+            assert_close_to_scale(getattr(a, f), getattr(b, f), f)
+        finals.append(b.tau_cmd[-1])
+    assert not np.allclose(finals[0], finals[1])  # the models did differ

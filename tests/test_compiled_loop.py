@@ -156,12 +156,29 @@ def test_other_controllers_equal(name):
 
 
 @pytest.mark.parametrize("name", ["tuned-smc", "tuned-ctc"])
-def test_model_based_controllers_use_python_loop(name):
+def test_model_based_controllers_equal(name):
+    # CTC and SMC evaluate M̂(ζ), f̂(ζ, ξ) of their own (scaled) model in the compiled loop
+    import uvms
+
+    changes = {"controller.model_error.added_mass": 1.3, "controller.model_error.damping": 0.7}
+    setup = build(uvms.replace(load_scenario(name), changes))
+    assert setup.controller.model.packed[1] is not setup.plant.packed[1]
+    assert not np.array_equal(setup.controller.model.packed[1], setup.plant.packed[1])
+    assert compiled.compiled_forms(setup.controller, DirectActuation(), PerfectSensing())
+    a, b = _both(setup, duration=5.0, integrator="rk4")
+    assert a.success
+    _same(a, b)
+
+
+@pytest.mark.parametrize("name", ["tuned-smc-pool", "tuned-ctc-pool"])
+def test_model_based_controllers_pool_chain_equal(name):
+    # the pool chain: noisy sensing, volts on the joints (input_gain), thrusters
     setup = build(load_scenario(name))
-    assert compiled.compiled_forms(setup.controller, DirectActuation(), PerfectSensing()) is None
-    with pytest.raises(ConfigError, match="compiled form"):
-        run_setup(setup, duration=0.01, loop="compiled")
-    assert run_setup(setup, duration=0.2).success
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    a, b = _both(setup, duration=0.5)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
 
 
 def _channelsassert_close_to_scale(a, b):
@@ -221,7 +238,7 @@ def test_bounded_lsq_allocator_uses_python_loop():
     assert run_setup(setup, duration=0.05).success
 
 
-@pytest.mark.parametrize("name", ["paper-sim", "pool-experiment"])
+@pytest.mark.parametrize("name", ["paper-sim", "pool-experiment", "tuned-ctc", "tuned-smc"])
 def test_auto_picks_the_compiled_loop(name, monkeypatch):
     setup = build(load_scenario(name))
     calls = []

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import PhysicsError
 from ..framework.config import FiniteFloat, Mask, PosFloat, Strict, nonnegative_gains, per_dof
+from ..framework.forms import CTC_LAYOUT, CTRL_CTC
 from ..framework.specs import ControllerSpec, TuningSpace
 from ..model import kernels, paper_from_params
 from ..model.params import UVMSParams
@@ -153,6 +154,21 @@ class CTC(Controller):
     def reset(self, zeta0, xi0) -> CTCState:
         return CTCState()
 
+    def compiled_form(self):
+        """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
+        if type(self).step is not CTC.step:
+            return None
+        return CTC_LAYOUT.pack(self._vt, 0, self.controlled, self.T, K_P=self.K_P, K_D=self.K_D,
+                               inv_gain=self.inv_gain)  # fmt: skip
+
+    def compiled_state(self, state):
+        """CTC keeps no state."""
+        return CTC_LAYOUT.pack_state()
+
+    def compiled_model(self):
+        """The controller's model, packed (``UVMS.packed``), for the compiled loop."""
+        return self.model.packed
+
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)
         ctc_law(
@@ -202,6 +218,7 @@ SPEC = ControllerSpec(
     build=_build,
     summary="computed-torque control on the plant model (with model_error)",
     uses_model=True,
+    compiled_code=CTRL_CTC,
     units={"K_P": "1/s²", "K_D": "1/s"},
     tuning=TuningSpace(
         names=("omega", "zeta"), lo=(0.3, 0.3), hi=(1e3, 3.0), to_table=tuning_table,

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import PhysicsError
 from ..framework.config import Mask, NonNegFloat, PosFloat, Strict, per_dof
+from ..framework.forms import CTRL_SMC, SMC_LAYOUT
 from ..framework.specs import ControllerSpec, TuningSpace
 from ..model.plant import UVMS
 from .base import Controller
@@ -106,6 +107,21 @@ class SMC(Controller):
     def reset(self, zeta0, xi0) -> SMCState:
         return SMCState()
 
+    def compiled_form(self):
+        """The law for :mod:`uvms.sim.compiled`; None if ``step`` is overridden."""
+        if type(self).step is not SMC.step:
+            return None
+        return SMC_LAYOUT.pack(self._vt, 0, self.controlled, self.T, Lambda=self.Lambda, K=self.K,
+                               rho=self.rho, c=self.c, inv_gain=self.inv_gain)  # fmt: skip
+
+    def compiled_state(self, state):
+        """The sliding-mode law keeps no state."""
+        return SMC_LAYOUT.pack_state()
+
+    def compiled_model(self):
+        """The controller's model, packed (``UVMS.packed``), for the compiled loop."""
+        return self.model.packed
+
     def step(self, state, zeta, xi, ref, tau_prev) -> np.ndarray:
         out = np.empty(self.n)
         smc_law(
@@ -150,6 +166,7 @@ SPEC = ControllerSpec(
     build=_build,
     summary="sliding-mode control on the plant model (with model_error)",
     uses_model=True,
+    compiled_code=CTRL_SMC,
     units={"Lambda": "1/s", "K": "N s/m, N m s/rad", "rho": "N, N m", "c": "s/m, s/rad"},
     tuning=TuningSpace(
         names=("Lambda", "K/m", "rho/m", "c"), lo=(0.1, 0.1, 1e-3, 1.0), hi=(1e3, 1e3, 1e2, 1e4),

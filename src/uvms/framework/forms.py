@@ -30,6 +30,8 @@ CTRL_DTDE = 1
 CTRL_TDC = 2
 CTRL_TDE = 3
 CTRL_PID = 4
+CTRL_CTC = 5
+CTRL_SMC = 6
 SENS_PERFECT = 0
 SENS_POOL = 1
 ACT_DIRECT = 0
@@ -94,6 +96,10 @@ TDE_LAYOUT = LawLayout(CTRL_TDE, ("Mbar", "K_P", "K_D", "alpha"), ("xi_prev", "a
 #: kaw = T/T_t (tracking anti-windup), integral_limit = bound on the integral
 PID_LAYOUT = LawLayout(CTRL_PID, ("K_p", "K_i", "K_d", "kaw", "integral_limit"),
                        ("integral", "tau_c"))  # fmt: skip
+#: the model-based laws also read their own plant model (:attr:`ControllerArgs.model_ints`);
+#: inv_gain = 1 / input_gain (per unit command, e.g. V per N·m of a voltage-driven joint)
+CTC_LAYOUT = LawLayout(CTRL_CTC, ("K_P", "K_D", "inv_gain"))
+SMC_LAYOUT = LawLayout(CTRL_SMC, ("Lambda", "K", "rho", "c", "inv_gain"))
 
 # slot numbers as module constants: numba freezes them into the compiled loop
 DTDE_MBAR_PRIME, DTDE_K_P, DTDE_K_D = (DTDE_LAYOUT.slot(k) for k in DTDE_LAYOUT.params)
@@ -103,6 +109,8 @@ TDE_MBAR, TDE_K_P, TDE_K_D, TDE_ALPHA = (TDE_LAYOUT.slot(k) for k in TDE_LAYOUT.
 TDE_XI_PREV, TDE_A_HAT = (TDE_LAYOUT.state_slot(k) for k in TDE_LAYOUT.state)
 PID_K_P, PID_K_I, PID_K_D, PID_KAW, PID_ILIM = (PID_LAYOUT.slot(k) for k in PID_LAYOUT.params)
 PID_INTEGRAL, PID_TAU_C = (PID_LAYOUT.state_slot(k) for k in PID_LAYOUT.state)
+CTC_K_P, CTC_K_D, CTC_INV_GAIN = (CTC_LAYOUT.slot(k) for k in CTC_LAYOUT.params)
+SMC_LAMBDA, SMC_K, SMC_RHO, SMC_C, SMC_INV_GAIN = (SMC_LAYOUT.slot(k) for k in SMC_LAYOUT.params)
 
 
 @nb.njit(cache=True)
@@ -263,12 +271,27 @@ class LogArrays(NamedTuple):
 
 
 class ControllerArgs(NamedTuple):
-    """A controller's form and its state array."""
+    """A controller's form, its state array and the plant model it evaluates.
+
+    ``model_ints``, ``model_floats``: the packed model (``UVMS.packed``) of a
+    model-based law (CTC, SMC: the plant with its model-error factors, from the
+    controller's ``compiled_model()``); the true plant's for every other law,
+    which does not read them (same array types: one compiled loop).
+    """
 
     code: int
     ints: np.ndarray
     floats: np.ndarray
     state: np.ndarray
+    model_ints: np.ndarray
+    model_floats: np.ndarray
+
+
+def controller_model(controller, plant) -> tuple[np.ndarray, np.ndarray]:
+    """The packed model the compiled loop gives ``controller``: its ``compiled_model()``
+    if it has one (a model-based law), else the plant's (unread)."""
+    get = getattr(controller, "compiled_model", None)
+    return get() if callable(get) else plant.packed
 
 
 class SensingArgs(NamedTuple):

@@ -57,8 +57,8 @@ def batchable(controller, actuation=None, sensing=None) -> bool:
 
 @nb.njit(cache=True, parallel=True)
 def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
-                 t_grid, every, full, logs, full_zeta, ccode, cib, cfb, cst, k_stop, status,
-                 sen, act, ch):  # fmt: skip
+                 t_grid, every, full, logs, full_zeta, ccode, cib, cfb, cst, mib, mfb, k_stop,
+                 status, sen, act, ch):  # fmt: skip
     """:func:`uvms.sim.compiled.run_steps` of every active run r (arrays indexed [r])."""
     for r in nb.prange(zeta.shape[0]):
         if active[r]:
@@ -68,7 +68,7 @@ def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c
                 compiled.ChunkInputs(c0, ref_c[r], dist_c[r], periods, t_grid),
                 compiled.LogArrays(every, full, logs[0][r], logs[1][r], logs[2][r], logs[3][r],
                                    logs[4][r], logs[5][r], full_zeta[r], ch, ch, ch),
-                compiled.ControllerArgs(ccode, cib[r], cfb[r], cst[r]),
+                compiled.ControllerArgs(ccode, cib[r], cfb[r], cst[r], mib[r], mfb[r]),
                 compiled.SensingArgs(compiled.SENS_PERFECT, sen),
                 compiled.ActuationArgs(compiled.ACT_DIRECT, act),
             )  # fmt: skip
@@ -181,6 +181,15 @@ def simulate_batch(
         r.controller.compiled_state(r.controller.reset(zeta[i].copy(), xi[i].copy()))
         for i, r in enumerate(runs)
     ])  # fmt: skip
+    # each run's packed model (model-based laws; the plant's otherwise), read-only as the
+    # plant's buffers are, so the loop has the simulator's argument types
+    models = [compiled.controller_model(r.controller, plant) for r in runs]
+    if len({(m[0].size, m[1].size) for m in models}) != 1:
+        raise ConfigError("every run of a batch needs a controller model of the same plant")
+    mib = np.stack([m[0] for m in models])
+    mfb = np.stack([m[1] for m in models])
+    mib.setflags(write=False)
+    mfb.setflags(write=False)
     tau_fb = np.zeros((nr, n))
     done = np.zeros((nr, 1), dtype=np.int64)
     k_stop = np.zeros(nr, dtype=np.int64)
@@ -207,8 +216,8 @@ def simulate_batch(
         log_dist[:, r0 : r0 + n_sel] = -dist_c[:, first::log_every, 0]
         _batch_steps(
             c0, c1, plant_args, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
-            t_grid, log_every, full, log_arrays, full_zeta, forms[0][0], cib, cfb, cst, k_stop,
-            status, compiled.perfect_arrays(n), compiled.direct_arrays(), np.zeros((0, 0)),
+            t_grid, log_every, full, log_arrays, full_zeta, forms[0][0], cib, cfb, cst, mib, mfb,
+            k_stop, status, compiled.perfect_arrays(n), compiled.direct_arrays(), np.zeros((0, 0)),
         )  # fmt: skip
         for i in np.flatnonzero(active & (status != 0)):
             active[i] = False

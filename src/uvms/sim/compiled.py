@@ -23,6 +23,11 @@ read by name here (``law_vector(floats, n, DTDE_K_P)``):
   ξ(k−1), â(k−1).
 * ``CTRL_PID`` — :func:`uvms.control.pid.pid_law`: K_p, K_i, K_d, T/T_t,
   I limit; state I(k−1), τ_c(k−1).
+* ``CTRL_CTC`` — :func:`uvms.control.ctc.ctc_law`: K_P, K_D, 1/input_gain; no
+  state; M̂(ζ) and f̂(ζ, ξ) from the controller's own model
+  (``ControllerArgs.model_ints``/``model_floats``, its ``compiled_model()``).
+* ``CTRL_SMC`` — :func:`uvms.control.smc.smc_law`: Λ, K, ρ, c, 1/input_gain; no
+  state; the same model arguments.
 
 Sensing: ``SENS_PERFECT`` (the true state) or ``SENS_POOL``
 (:func:`uvms.sensing.pool.pool_measure`: noisy, quantised z, ψ, q with
@@ -47,8 +52,10 @@ import numba as nb
 import numpy as np
 
 from ..actuation.pool import _apply_pinv
+from ..control.ctc import ctc_law
 from ..control.dtde import dtde_law
 from ..control.pid import pid_law
+from ..control.smc import smc_law
 from ..control.tdc import tdc_law
 from ..control.tde import tde_law
 
@@ -62,8 +69,13 @@ from ..framework.forms import (  # noqa: F401
     ACT_I_FAILED,
     ACT_I_FILTER,
     ACT_POOL,
+    CTC_INV_GAIN,
+    CTC_K_D,
+    CTC_K_P,
+    CTRL_CTC,
     CTRL_DTDE,
     CTRL_PID,
+    CTRL_SMC,
     CTRL_TDC,
     CTRL_TDE,
     DTDE_K_D,
@@ -83,6 +95,11 @@ from ..framework.forms import (  # noqa: F401
     RUNAWAY,
     SENS_PERFECT,
     SENS_POOL,
+    SMC_C,
+    SMC_INV_GAIN,
+    SMC_K,
+    SMC_LAMBDA,
+    SMC_RHO,
     TDC_K_D,
     TDC_K_P,
     TDC_MBAR,
@@ -104,6 +121,7 @@ from ..framework.forms import (  # noqa: F401
     PoolSensingArrays,
     SensingArgs,
     compiled_forms,
+    controller_model,
     direct_arrays,
     dtde_form,
     law_form,
@@ -152,7 +170,7 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     af = aa.af
     w = kernels.make_work(n, plant.ints[2])
     ccode = ctrl.code
-    if ccode < CTRL_DTDE or ccode > CTRL_PID:
+    if ccode < CTRL_DTDE or ccode > CTRL_SMC:
         return k0, -1
     vt = ctrl.ints[0]
     pred = ctrl.ints[1]
@@ -181,6 +199,15 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     p_ilim = law_vector(cf, n, PID_ILIM)
     p_integral = state_vector(cs, n, PID_INTEGRAL)
     p_tau_c = state_vector(cs, n, PID_TAU_C)
+    m_kp = law_vector(cf, n, CTC_K_P)
+    m_kd = law_vector(cf, n, CTC_K_D)
+    m_inv_gain = law_vector(cf, n, CTC_INV_GAIN)
+    s_lam = law_vector(cf, n, SMC_LAMBDA)
+    s_k = law_vector(cf, n, SMC_K)
+    s_rho = law_vector(cf, n, SMC_RHO)
+    s_c = law_vector(cf, n, SMC_C)
+    s_inv_gain = law_vector(cf, n, SMC_INV_GAIN)
+    model = (ctrl.model_ints, ctrl.model_floats)
     every = log.every
     for k in range(k0, k1):
         j = k - chunk.c0
@@ -210,9 +237,13 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         elif ccode == CTRL_TDE:
             tde_law(vt, e_mbar, e_kp, e_kd, e_alpha, T, controlled, zs, xs, rk, tau_fb,
                     e_xi_prev, e_a_hat, tau)  # fmt: skip
-        else:
+        elif ccode == CTRL_PID:
             pid_law(vt, p_kp, p_ki, p_kd, p_kaw, p_ilim, T, controlled, zs, xs, rk, tau_fb,
                     p_integral, p_tau_c, tau)  # fmt: skip
+        elif ccode == CTRL_CTC:
+            ctc_law(vt, model, m_kp, m_kd, controlled, m_inv_gain, zs, xs, rk, tau)
+        else:
+            smc_law(vt, model, s_lam, s_k, s_rho, s_c, controlled, s_inv_gain, zs, xs, rk, tau)
         if act.code == ACT_POOL:
             if ai[ACT_I_FAILED] == 0 and chunk.t_grid[k] >= af[ACT_F_T_FAIL]:
                 ai[ACT_I_FAILED] = 1  # the failed thruster is stuck at zero from now on

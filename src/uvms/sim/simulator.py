@@ -251,7 +251,9 @@ def simulate(
         loop_state = compiled.LoopState(zeta, xi, tau_fb, done)
         logs = compiled.LogArrays(log_every, full, log_zeta, log_xi, log_zm, log_xm, log_cmd,
                                   log_app, full_zeta, *ch_logs)  # fmt: skip
-        ctrl_args = compiled.ControllerArgs(fc.code, fc.ints, fc.floats, cst)
+        ctrl_args = compiled.ControllerArgs(
+            fc.code, fc.ints, fc.floats, cst, *compiled.controller_model(controller, plant)
+        )
         act_args = compiled.ActuationArgs(fa.code, act)
 
     success, message = True, "completed"
