@@ -228,6 +228,37 @@ def test_pool_chain_options_equal(changes):
     _channelsassert_close_to_scale(a, b)
 
 
+@pytest.mark.parametrize(
+    "changes",
+    [
+        # a 10 Hz depth sensor and a 25 Hz compass: held readings between fresh ones
+        {"sensing.depth_rate_hz": 10.0, "sensing.compass_rate_hz": 25.0},
+        # ... with dropouts: a dropped fresh reading is replaced, the next one is fresh
+        {"sensing.depth_rate_hz": 100.0, "sensing.dropout_rate": 0.05},
+    ],
+)
+def test_held_sensor_readings_equal(changes):
+    import uvms
+
+    setup = build(uvms.replace(load_scenario("pool-experiment"), changes))
+    assert np.any(setup.sensing.sensors.hold_steps > 1)
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    # 0.9 s = 9000 steps: two noise blocks and two loop chunks
+    a, b = _both(setup, duration=0.9)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
+    # the depth reading is held: it changes only on fresh samples (every hold_steps, or
+    # the sample after a dropped fresh one)
+    hz = int(setup.sensing.sensors.hold_steps[2])
+    changed = np.flatnonzero(np.diff(a.zeta_meas[:, 2]) != 0) + 1
+    assert changed.size > 0
+    if setup.sensing.dropout_rate == 0:
+        assert np.all(changed % hz == 0)
+    else:
+        assert np.all(np.isin(changed % hz, [0, 1]))
+
+
 def test_bounded_lsq_allocator_uses_python_loop():
     import uvms
 

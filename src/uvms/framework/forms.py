@@ -149,12 +149,13 @@ def plain_form(code: int) -> Form:
 class PoolSensingArrays(NamedTuple):
     """What :func:`uvms.sensing.pool.pool_measure` works on (shared with the stage's state).
 
-    ``si`` = [started, any_gap, block_start, dropouts, has_drop]; ``block`` the noise
-    block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold]; ``block`` the
+    noise block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
     ``idx`` the measured channels whose velocity is estimated; ``measured`` (9,) 0/1;
     ``last_valid``, ``prev``, ``v``, ``gap`` the held readings and filter state;
     ``a``, ``b`` the filter coefficients; ``drop`` (N, len(idx)) the dropout mask;
-    ``xm`` the measured ξ (out).
+    ``xm`` the measured ξ (out); ``hold`` (9,) samples between fresh readings and ``held``
+    (9,) the readings held (a sensor slower than the loop, e.g. a 10 Hz depth sensor).
     """
 
     si: np.ndarray
@@ -171,6 +172,8 @@ class PoolSensingArrays(NamedTuple):
     gap: np.ndarray
     drop: np.ndarray
     xm: np.ndarray
+    hold: np.ndarray
+    held: np.ndarray
 
 
 class PoolActuationArrays(NamedTuple):
@@ -206,11 +209,11 @@ ACT_F_DEADBAND, ACT_F_LAG, ACT_F_T_FAIL = 0, 1, 2
 
 def perfect_arrays(n: int) -> PoolSensingArrays:
     """Placeholder sensing arrays (same types as the pool's) for SENS_PERFECT."""
-    z_i = np.zeros(5, dtype=np.int64)
+    z_i = np.zeros(6, dtype=np.int64)
     f0 = np.zeros(0)
     i0 = np.zeros(0, dtype=np.int64)
     return PoolSensingArrays(z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,
-                             np.zeros((0, 0), dtype=np.bool_), np.zeros(n))  # fmt: skip
+                             np.zeros((0, 0), dtype=np.bool_), np.zeros(n), i0, f0)  # fmt: skip
 
 
 def direct_arrays() -> PoolActuationArrays:

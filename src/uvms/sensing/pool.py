@@ -46,12 +46,15 @@ def _measure_fast(zeta, noise, res, inv_res, idx, last_valid, prev, v, a, b, zm,
 
 @nb.njit(cache=True)
 def pool_measure(k, zeta, si, block, res, inv_res, idx, measured, last_valid, prev, v, a, b,
-                 gap, drop, zm, xm):  # fmt: skip
-    """:meth:`PoolSensing.measure_reference` for the compiled loop (no held readings).
+                 gap, drop, zm, xm, hold, held):  # fmt: skip
+    """:meth:`PoolSensing.measure_reference` for the compiled loop.
 
-    ``si`` = [started, any_gap, block_start, dropouts, has_drop] (updated in
-    place). Returns False, doing nothing, if sample k is outside the noise
-    block (the caller draws the next block and calls again).
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold]
+    (updated in place). With ``any_hold``, channel c takes a fresh reading
+    every ``hold[c]`` samples (or when its held one is NaN) and repeats
+    ``held[c]`` in between (:meth:`uvms.sensing.sensors.PoolSensors.measure`).
+    Returns False, doing nothing, if sample k is outside the noise block (the
+    caller draws the next block and calls again).
     """
     i = k - si[2]
     if i < 0 or i >= block.shape[0]:
@@ -73,6 +76,10 @@ def pool_measure(k, zeta, si, block, res, inv_res, idx, measured, last_valid, pr
         y *= inv_res[c]
         y = float(round(y)) if math.isfinite(y) else y
         y *= res[c]
+        if si[5]:  # sensors slower than the loop: hold the last fresh reading
+            if k % hold[c] != 0 and not math.isnan(held[c]):
+                y = held[c]
+            held[c] = y
         zm[c] = y
         if math.isnan(y):
             n_bad += 1
@@ -155,12 +162,10 @@ class PoolSensing(Sensing):
         self.sensors = sensors
         self.velocity = velocity
         self.idx = np.flatnonzero(sensors.measured)
-        # the compiled path covers the common case: every reading fresh and quantised
-        self.compiled = bool(
-            compiled
-            and np.all(sensors.hold_steps == 1)
-            and np.all(sensors.resolution[self.idx] > 0)
-        )
+        # the compiled loop covers quantised channels (held readings included); the fast
+        # Python path only the common case of every reading fresh
+        self.compiled_loop = bool(compiled and np.all(sensors.resolution[self.idx] > 0))
+        self.compiled = bool(self.compiled_loop and np.all(sensors.hold_steps == 1))
         self._res = np.where(sensors.resolution > 0, sensors.resolution, 1.0)
         self._inv_res = 1.0 / self._res
         if not (0.0 <= float(dropout_rate) < 1.0):
@@ -181,9 +186,9 @@ class PoolSensing(Sensing):
         return st
 
     def compiled_form(self):
-        """The form for :mod:`uvms.sim.compiled`, or None (held readings, unquantised channels,
-        or an overridden ``measure``)."""
-        if not self.compiled or type(self).measure is not PoolSensing.measure:
+        """The form for :mod:`uvms.sim.compiled`, or None (unquantised channels or an
+        overridden ``measure``)."""
+        if not self.compiled_loop or type(self).measure is not PoolSensing.measure:
             return None
         return plain_form(SENS_POOL)
 
@@ -191,8 +196,9 @@ class PoolSensing(Sensing):
         """The state arrays :func:`pool_measure` works on (shared with ``state``)."""
         ss, vs = state.sensors, state.velocity
         has_drop = state.drop is not None
+        any_hold = bool(np.any(self.sensors.hold_steps > 1))
         si = np.array([int(vs.started), int(vs.any_gap), ss.block_start, state.dropouts,
-                       int(has_drop)], dtype=np.int64)  # fmt: skip
+                       int(has_drop), int(any_hold)], dtype=np.int64)  # fmt: skip
         drop = state.drop if has_drop else np.zeros((0, self.idx.size), dtype=np.bool_)
         if vs.gap.shape != vs.prev.shape:
             vs.gap = np.zeros(vs.prev.shape)
@@ -203,6 +209,7 @@ class PoolSensing(Sensing):
             prev=vs.prev, v=vs.v, a=np.array(self.velocity.a, float),
             b=np.array(self.velocity._b, float), gap=vs.gap,
             drop=np.ascontiguousarray(drop, dtype=np.bool_), xm=state.xi,
+            hold=np.array(self.sensors.hold_steps, dtype=np.int64), held=ss.held,
         )  # fmt: skip
 
     def compiled_refill(self, state, arrays, k):

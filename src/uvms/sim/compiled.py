@@ -221,7 +221,8 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         if sens.code == SENS_POOL:
             if not pool_measure(
                 k, zeta, sa.si, sa.block, sa.res, sa.inv_res, sa.idx, sa.measured,
-                sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm,
+                sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm, sa.hold,
+                sa.held,
             ):  # fmt: skip
                 return k, NEED_REFILL
             zs = zm
