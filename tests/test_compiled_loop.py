@@ -259,6 +259,31 @@ def test_held_sensor_readings_equal(changes):
         assert np.all(np.isin(changed % hz, [0, 1]))
 
 
+@pytest.mark.parametrize(
+    ("scale", "controller"), [(1.0, "tuned-dtde"), (2.0, "tuned-ctc"), (0.0, "tuned-tdc")]
+)
+def test_scaled_pool_sensing_equal(scale, controller):
+    # the scaled pool sensors on nine DOFs: x, y fix, pool noise, ξ = Jᵀ(ψ_meas) ζ̇
+    import uvms
+
+    sc = uvms.replace(load_scenario(controller), {"sensing.kind": "scaled_pool",
+                                                  "sensing.noise_scale": scale})  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = build(sc)
+    assert type(setup.sensing).__name__ == "ScaledPoolSensing"
+    assert compiled.compiled_forms(setup.controller, DirectActuation(), setup.sensing)
+    # 5 s at 1 ms: two noise blocks (4096 samples) and two loop chunks
+    a, b = _both(setup, duration=5.0, integrator="rk4")
+    assert a.success
+    _same(a, b)
+    if scale > 0:  # the controller saw noisy, quantised x, y
+        assert np.any(a.zeta_meas[:, 0] != a.zeta[:, 0])
+    else:
+        assert_close_to_scale(a.zeta_meas, a.zeta, "exact positions at scale 0")
+    assert np.all(np.isfinite(a.xi_meas))
+
+
 def test_bounded_lsq_allocator_uses_python_loop():
     import uvms
 
@@ -269,9 +294,16 @@ def test_bounded_lsq_allocator_uses_python_loop():
     assert run_setup(setup, duration=0.05).success
 
 
-@pytest.mark.parametrize("name", ["paper-sim", "pool-experiment", "tuned-ctc", "tuned-smc"])
-def test_auto_picks_the_compiled_loop(name, monkeypatch):
-    setup = build(load_scenario(name))
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("paper-sim", {}), ("pool-experiment", {}), ("tuned-ctc", {}), ("tuned-smc", {}),
+     ("pool-experiment", {"sensing.depth_rate_hz": 10.0}),
+     ("tuned-tdc", {"sensing.kind": "scaled_pool"})],
+)  # fmt: skip
+def test_auto_picks_the_compiled_loop(name, changes, monkeypatch):
+    import uvms
+
+    setup = build(uvms.replace(load_scenario(name), changes))
     calls = []
     real = compiled.run_steps
 

@@ -34,6 +34,9 @@ CTRL_CTC = 5
 CTRL_SMC = 6
 SENS_PERFECT = 0
 SENS_POOL = 1
+#: the scaled pool sensors on all nine DOFs (:mod:`uvms.sensing.scaled`): the pool
+#: kernel on nine channels, then ξ = Jᵀ(ψ_meas) ζ̇
+SENS_SCALED = 2
 ACT_DIRECT = 0
 ACT_POOL = 1
 #: run_steps status: the pool sensors need their next noise block (drawn in Python)
@@ -149,7 +152,9 @@ def plain_form(code: int) -> Form:
 class PoolSensingArrays(NamedTuple):
     """What :func:`uvms.sensing.pool.pool_measure` works on (shared with the stage's state).
 
-    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold]; ``block`` the
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold, numpy_round]
+    (``numpy_round``: a reading that rounds to zero keeps its sign, −0.0, as ``np.round``
+    gives it; the pool stage's own fast path gives +0.0); ``block`` the
     noise block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
     ``idx`` the measured channels whose velocity is estimated; ``measured`` (9,) 0/1;
     ``last_valid``, ``prev``, ``v``, ``gap`` the held readings and filter state;
@@ -209,7 +214,7 @@ ACT_F_DEADBAND, ACT_F_LAG, ACT_F_T_FAIL = 0, 1, 2
 
 def perfect_arrays(n: int) -> PoolSensingArrays:
     """Placeholder sensing arrays (same types as the pool's) for SENS_PERFECT."""
-    z_i = np.zeros(6, dtype=np.int64)
+    z_i = np.zeros(7, dtype=np.int64)
     f0 = np.zeros(0)
     i0 = np.zeros(0, dtype=np.int64)
     return PoolSensingArrays(z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,

@@ -49,8 +49,9 @@ def pool_measure(k, zeta, si, block, res, inv_res, idx, measured, last_valid, pr
                  gap, drop, zm, xm, hold, held):  # fmt: skip
     """:meth:`PoolSensing.measure_reference` for the compiled loop.
 
-    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold]
-    (updated in place). With ``any_hold``, channel c takes a fresh reading
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold,
+    numpy_round] (updated in place; ``numpy_round``: zero keeps the reading's
+    sign, as ``np.round``). With ``any_hold``, channel c takes a fresh reading
     every ``hold[c]`` samples (or when its held one is NaN) and repeats
     ``held[c]`` in between (:meth:`uvms.sensing.sensors.PoolSensors.measure`).
     Returns False, doing nothing, if sample k is outside the noise block (the
@@ -73,9 +74,11 @@ def pool_measure(k, zeta, si, block, res, inv_res, idx, measured, last_valid, pr
                 si[3] += 1
     for c in range(9):
         y = zm[c] + block[i, c]
-        y *= inv_res[c]
-        y = float(round(y)) if math.isfinite(y) else y
-        y *= res[c]
+        if res[c] > 0.0:
+            y *= inv_res[c]
+            if math.isfinite(y):
+                y = math.copysign(float(round(y)), y) if si[6] else float(round(y))
+            y *= res[c]
         if si[5]:  # sensors slower than the loop: hold the last fresh reading
             if k % hold[c] != 0 and not math.isnan(held[c]):
                 y = held[c]
@@ -198,7 +201,7 @@ class PoolSensing(Sensing):
         has_drop = state.drop is not None
         any_hold = bool(np.any(self.sensors.hold_steps > 1))
         si = np.array([int(vs.started), int(vs.any_gap), ss.block_start, state.dropouts,
-                       int(has_drop), int(any_hold)], dtype=np.int64)  # fmt: skip
+                       int(has_drop), int(any_hold), 0], dtype=np.int64)  # fmt: skip
         drop = state.drop if has_drop else np.zeros((0, self.idx.size), dtype=np.bool_)
         if vs.gap.shape != vs.prev.shape:
             vs.gap = np.zeros(vs.prev.shape)

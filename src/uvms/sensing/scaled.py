@@ -45,9 +45,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from ..errors import PhysicsError
+from ..framework.forms import SENS_SCALED, PoolSensingArrays, plain_form
 from ..framework.specs import SensingSpec
 from .base import Sensing
 from .config import SensingConfig
@@ -61,6 +63,20 @@ DEFAULT_VELOCITY_CUTOFF_HZ = (1.0, 1.0, 1.0, 1.0, 5.0, 5.0, 5.0, 5.0, 5.0)
 _DEPTH_ACC, _DEPTH_RES = 0.01, 1e-3
 _COMPASS_ACC, _COMPASS_RES = math.radians(0.5), math.radians(0.1)
 _ENCODER_RES = math.radians(0.03)
+
+
+@nb.njit(cache=True)
+def body_velocity_from_rates(zm, xm):
+    """ξ = Jᵀ(ψ_meas) ζ̇ in place on ``xm`` (u, v from ẋ, ẏ; Eq. 3), ψ = ``zm[3]``."""
+    c, s = math.cos(zm[3]), math.sin(zm[3])
+    u = c * xm[0] + s * xm[1]
+    v = -s * xm[0] + c * xm[1]
+    xm[0] = u
+    xm[1] = v
+
+
+#: noise block rows when there are no pool sensors (scale 0; the block is zeros)
+_ZERO_BLOCK = 4096
 
 
 @dataclass
@@ -137,6 +153,61 @@ class ScaledPoolSensing(Sensing):
             xy = rng.standard_normal((n_steps, 2)) * self.xy_sigma
         return ScaledPoolSensingState(sensors=sensors, velocity=self.velocity.reset(), xy_noise=xy)
 
+    def compiled_form(self):
+        """The form for :mod:`uvms.sim.compiled` (the pool kernel on nine channels, then
+        ξ = Jᵀ ζ̇); None if ``measure`` or ``reset`` is overridden."""
+        cls = type(self)
+        if cls.measure is not ScaledPoolSensing.measure or cls.reset is not ScaledPoolSensing.reset:
+            return None
+        return plain_form(SENS_SCALED)
+
+    def _block(self, state, k: int) -> np.ndarray:
+        """The nine-channel noise block from sample k: x, y fix noise, then the pool sensors'."""
+        if self.sensors is None:
+            return np.zeros((_ZERO_BLOCK, 9))
+        ss = state.sensors
+        block = np.array(ss.block, dtype=float)
+        block[:, :2] = 0.0
+        if state.xy_noise is not None:
+            rows = state.xy_noise[k : k + block.shape[0]]
+            block[: rows.shape[0], :2] = rows
+        return block
+
+    def compiled_arrays(self, state):
+        """What :func:`uvms.sensing.pool.pool_measure` works on: all nine channels measured,
+        quantised with the scaled steps (0: not quantised), the state's filter arrays."""
+        if self.sensors is not None:
+            res = np.array(self.sensors.resolution, dtype=float)
+            res[:2] = self.xy_resolution
+            start = state.sensors.block_start
+            last_valid = state.sensors.last_valid
+        else:
+            res, start, last_valid = np.zeros(9), 0, np.full(9, np.nan)
+        inv_res = np.where(res > 0, 1.0 / np.where(res > 0, res, 1.0), 0.0)
+        vs = state.velocity
+        # readings round as np.round does in measure (−0.0 stays −0.0)
+        si = np.array([int(vs.started), int(vs.any_gap), start, 0, 0, 0, 1], dtype=np.int64)
+        return PoolSensingArrays(
+            si=si, block=self._block(state, start), res=res, inv_res=inv_res,
+            idx=np.arange(9, dtype=np.int64), measured=np.ones(9, dtype=np.int64),
+            last_valid=last_valid, prev=vs.prev, v=vs.v, a=np.array(self.velocity.a, float),
+            b=np.array(self.velocity._b, float), gap=vs.gap,
+            drop=np.zeros((0, 9), dtype=np.bool_), xm=np.full(9, np.nan),
+            hold=np.ones(9, dtype=np.int64), held=np.full(9, np.nan),
+        )  # fmt: skip
+
+    def compiled_refill(self, state, arrays, k):
+        """The noise block from sample k (drawn as :meth:`measure` would); updated ``arrays``."""
+        if self.sensors is not None:
+            self.sensors._refill(state.sensors, k)
+        arrays.si[2] = k
+        return arrays._replace(block=self._block(state, k))
+
+    def compiled_done(self, state, arrays):
+        """Write the compiled loop's filter flags back into ``state``."""
+        state.velocity.started = bool(arrays.si[0])
+        state.velocity.any_gap = bool(arrays.si[1])
+
     def measure(self, state, k, zeta, xi):
         if self.sensors is None:
             zm = np.array(zeta, dtype=float)
@@ -183,4 +254,5 @@ SPEC = SensingSpec(
     config=SensingConfig,
     build=build,
     summary="the pool sensors on all nine DOFs, every accuracy scaled by noise_scale",
+    compiled_code=SENS_SCALED,
 )

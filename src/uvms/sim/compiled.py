@@ -31,8 +31,10 @@ read by name here (``law_vector(floats, n, DTDE_K_P)``):
 
 Sensing: ``SENS_PERFECT`` (the true state) or ``SENS_POOL``
 (:func:`uvms.sensing.pool.pool_measure`: noisy, quantised z, ψ, q with
-dropouts and filtered-difference velocities; the noise blocks are still drawn
-by the stage's generator in Python). Actuation: ``ACT_DIRECT`` (the plant
+dropouts, held readings and filtered-difference velocities; the noise blocks are
+still drawn by the stage's generator in Python) or ``SENS_SCALED`` (the scaled
+pool sensors on nine DOFs, :mod:`uvms.sensing.scaled`: the same kernel on nine
+channels, then ξ = Jᵀ(ψ_meas) ζ̇). Actuation: ``ACT_DIRECT`` (the plant
 receives the command; it is also τ(k−1)) or ``ACT_POOL`` (Section III.D:
 filter, sign compensator, pseudo-inverse allocation with a thruster failure
 switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`).
@@ -95,6 +97,7 @@ from ..framework.forms import (  # noqa: F401
     RUNAWAY,
     SENS_PERFECT,
     SENS_POOL,
+    SENS_SCALED,
     SMC_C,
     SMC_INV_GAIN,
     SMC_K,
@@ -133,6 +136,7 @@ from ..framework.forms import (  # noqa: F401
 )
 from ..model import kernels
 from ..sensing.pool import pool_measure
+from ..sensing.scaled import body_velocity_from_rates
 
 
 @nb.njit(cache=True)
@@ -218,13 +222,15 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         if logged:
             log.zeta[r, :] = zeta
             log.xi[r, :] = xi
-        if sens.code == SENS_POOL:
+        if sens.code == SENS_POOL or sens.code == SENS_SCALED:
             if not pool_measure(
                 k, zeta, sa.si, sa.block, sa.res, sa.inv_res, sa.idx, sa.measured,
                 sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm, sa.hold,
                 sa.held,
             ):  # fmt: skip
                 return k, NEED_REFILL
+            if sens.code == SENS_SCALED:
+                body_velocity_from_rates(zm, xm)
             zs = zm
             xs = xm
         else:  # SENS_PERFECT: the controller sees the true state
