@@ -284,14 +284,31 @@ def test_scaled_pool_sensing_equal(scale, controller):
     assert np.all(np.isfinite(a.xi_meas))
 
 
-def test_bounded_lsq_allocator_uses_python_loop():
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("pool-experiment", {}),
+     ("pool-experiment", {"actuation.thruster_time_constant": 0.05,
+                          "actuation.thruster_deadband": 0.5, "actuation.anti_windup": False}),
+     ("thruster-failure", {})],
+)  # fmt: skip
+def test_bounded_lsq_allocator_equal(name, changes):
     import uvms
+    from uvms.actuation.thrusters import BoundedLSQAllocator
 
     setup = build(
-        uvms.replace(load_scenario("pool-experiment"), {"actuation.allocator": "bounded_lsq"})
+        uvms.replace(load_scenario(name), {"actuation.allocator": "bounded_lsq", **changes})
     )
-    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing) is None
-    assert run_setup(setup, duration=0.05).success
+    assert isinstance(setup.actuation.allocator, BoundedLSQAllocator)
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    kw = {"duration": 0.9}
+    if name == "thruster-failure":  # run until just past the failure
+        kw["duration"] = setup.actuation._t_fail + 0.3
+    a, b = _both(setup, **kw)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
+    if name == "thruster-failure":
+        assert np.any(a.channels["thrust"][-1] == 0.0)
 
 
 @pytest.mark.parametrize(

@@ -29,14 +29,26 @@ import numba as nb
 import numpy as np
 
 from ..errors import ConfigError, ShapeError
-from ..framework.forms import ACT_I_FAILED, ACT_POOL, PoolActuationArrays, plain_form
+from ..framework.forms import (
+    ACT_I_FAILED,
+    ACT_POOL,
+    LSQArrays,
+    PoolActuationArrays,
+    empty_lsq,
+    plain_form,
+)
 from ..framework.specs import ActuationSpec
 from ..framework.stages import Actuation
 from ..model.files import read
 from .config import ActuationConfig
 from .filters import FirstOrderFilter
 from .motors import paper_joint_drives
-from .thrusters import BoundedLSQAllocator, PseudoInverseAllocator, thrusters_from_model
+from .thrusters import (
+    BoundedLSQAllocator,
+    PseudoInverseAllocator,
+    _bounded_lsq_one,
+    thrusters_from_model,
+)
 
 
 @nb.njit(cache=True)
@@ -81,6 +93,59 @@ def _apply_pinv(
         volts[j] = v
         tau_app[4 + j] = kv[j] * v
         fb[4 + j] = v - comp[4 + j] if anti_windup else x[4 + j]
+
+
+@nb.njit(cache=True)
+def _apply_lsq(
+    tau_cmd, K_w, filt_a, filt_y, use_filter, L, deadband, lag, thrust, kv, vlim, anti_windup,
+    tau_app, fb, f_out, volts, deficit,
+):  # fmt: skip
+    """Compiled twin of :meth:`PoolActuation.apply_reference` for the bounded-LSQ allocator
+    (``L``: :class:`~uvms.framework.forms.LSQArrays`)."""
+    x = np.empty(9)
+    cmd = np.empty(9)
+    comp = np.empty(9)
+    for i in range(9):
+        xi = tau_cmd[i]
+        if use_filter:
+            filt_y[i] = filt_a[i] * filt_y[i] + (1.0 - filt_a[i]) * xi
+            xi = filt_y[i]
+        x[i] = xi
+        sg = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
+        comp[i] = K_w[i] * sg
+        cmd[i] = xi + comp[i]
+    f_cmd, _ = _bounded_lsq_one(cmd[:4], L.B, L.A, L.w, L.P, L.eps, L.lo, L.hi, L.group,
+                                L.tol[0], L.maxit[0])  # fmt: skip
+    n_thr = f_cmd.shape[0]
+    for j in range(n_thr):
+        s = f_cmd[j]
+        if deadband > 0.0 and abs(s) < deadband:
+            s = 0.0
+        if lag > 0.0:
+            thrust[j] = lag * thrust[j] + (1.0 - lag) * s
+            s = thrust[j]
+        f_out[j] = s
+    for c in range(4):
+        w = 0.0
+        for j in range(n_thr):
+            w += L.B[c, j] * f_out[j]
+        tau_app[c] = w
+        deficit[c] = cmd[c] - w
+        fb[c] = w - comp[c] if anti_windup else x[c]
+    for j in range(5):
+        v = min(max(cmd[4 + j], -vlim[j]), vlim[j])
+        volts[j] = v
+        tau_app[4 + j] = kv[j] * v
+        fb[4 + j] = v - comp[4 + j] if anti_windup else x[4 + j]
+
+
+def _lsq_arrays(al) -> LSQArrays:
+    """The compiled loop's copy of a :class:`BoundedLSQAllocator`'s reduced problem."""
+    c = [np.array(x, dtype=float, order="C") for x in (al._Bc, al._A, al.weights, al._P, al._eps,
+                                                      al._glo, al._ghi)]  # fmt: skip
+    P = c[3].reshape(c[1].shape[1], c[1].shape[0])
+    return LSQArrays(c[0], c[1], c[2], P, c[4], c[5], c[6], np.array(al._group, dtype=np.int64),
+                     np.array([al._tol]), np.array([al._maxit], dtype=np.int64))  # fmt: skip
 
 
 @dataclass
@@ -163,12 +228,12 @@ class PoolActuation(Actuation):
         self._no_filter = np.zeros(9)
 
     def compiled_form(self):
-        """The form for :mod:`uvms.sim.compiled`, or None (bounded-LSQ allocator, or an
-        overridden ``apply``)."""
-        fa = self._failed_alloc
+        """The form for :mod:`uvms.sim.compiled`, or None (an allocator other than the
+        pseudo-inverse and the bounded LSQ, or an overridden ``apply``)."""
+        kinds = {type(self.allocator), type(self._failed_alloc or self.allocator)}
         if (not self.compiled or type(self).apply is not PoolActuation.apply
-                or not hasattr(self.allocator, "B_pinv")
-                or (fa is not None and not hasattr(fa, "B_pinv"))):  # fmt: skip
+                or not (kinds <= {PseudoInverseAllocator} or kinds <= {BoundedLSQAllocator})
+                or type(self).apply_reference is not PoolActuation.apply_reference):  # fmt: skip
             return None
         return plain_form(ACT_POOL)
 
@@ -176,15 +241,22 @@ class PoolActuation(Actuation):
         """The parameter and state arrays of :func:`_apply_pinv` (state shared with ``state``)."""
         al = self.allocator
         fa = self._failed_alloc or al
+        lsq = isinstance(al, BoundedLSQAllocator)
         use_filter = self.filt is not None
-        ai = np.array([int(use_filter), int(self.anti_windup), int(state.failed_now)],
+        ai = np.array([int(use_filter), int(self.anti_windup), int(state.failed_now), int(lsq)],
                       dtype=np.int64)  # fmt: skip
         af = np.array([self.deadband, self._lag, self._t_fail])
         filt_y = state.filt if use_filter else np.zeros(9)
-        c = [np.array(x, dtype=float, order="C") for x in (
-            self.K_w, self._filt_a, al.B_pinv, al.B, al._lo, al._hi, fa.B_pinv, fa.B, fa._lo,
-            fa._hi, self._kv, self._vlim)]  # fmt: skip
-        return PoolActuationArrays(ai, af, c[0], c[1], filt_y, *c[2:10], state.thrust, c[10], c[11])
+        if lsq:  # the pseudo-inverse slots only give the thruster count
+            z = np.zeros((al.n_thrusters, al.n_wrench))
+            pinv = (z, al.B, al.f_min, al.f_max, z, fa.B, fa.f_min, fa.f_max)
+        else:
+            pinv = (al.B_pinv, al.B, al._lo, al._hi, fa.B_pinv, fa.B, fa._lo, fa._hi)
+        c = [np.array(x, dtype=float, order="C") for x in (self.K_w, self._filt_a, *pinv,
+                                                          self._kv, self._vlim)]  # fmt: skip
+        L = (_lsq_arrays(al), _lsq_arrays(fa)) if lsq else (empty_lsq(), empty_lsq())
+        return PoolActuationArrays(ai, af, c[0], c[1], filt_y, *c[2:10], state.thrust, c[10], c[11],
+                                   *L)  # fmt: skip
 
     def compiled_done(self, state, arrays):
         """Write the compiled loop's failure switch back into ``state``."""

@@ -181,10 +181,40 @@ class PoolSensingArrays(NamedTuple):
     held: np.ndarray
 
 
+class LSQArrays(NamedTuple):
+    """A bounded-LSQ allocator's reduced problem and its B.
+
+    From :class:`~uvms.actuation.thrusters.BoundedLSQAllocator`: ``_A``, ``weights``,
+    ``_P``, ``_eps``, ``_glo``, ``_ghi`` (N), ``_group``, the tolerance ``tol[0]`` and
+    iteration cap ``maxit[0]``; empty for the pseudo-inverse allocator.
+    """
+
+    B: np.ndarray
+    A: np.ndarray
+    w: np.ndarray
+    P: np.ndarray
+    eps: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    group: np.ndarray
+    tol: np.ndarray
+    maxit: np.ndarray
+
+
+def empty_lsq() -> LSQArrays:
+    """Placeholder LSQ arrays (same types) for the pseudo-inverse allocator."""
+    f0 = np.zeros(0)
+    m0 = np.zeros((0, 0))
+    return LSQArrays(m0, m0, f0, m0, f0, f0, f0, np.zeros(0, dtype=np.int64), np.zeros(1),
+                     np.zeros(1, dtype=np.int64))  # fmt: skip
+
+
 class PoolActuationArrays(NamedTuple):
     """What :func:`uvms.actuation.pool._apply_pinv` works on (shared with the stage's state).
 
-    ``ai`` = [use_filter, anti_windup, failed_now] (:data:`ACT_I_FILTER`, ...); ``af`` =
+    ``ai`` = [use_filter, anti_windup, failed_now, lsq] (:data:`ACT_I_FILTER`, ...; ``lsq``:
+    the bounded-LSQ allocator, ``lsq``/``failed_lsq`` its problem before and after the
+    failure, instead of the pseudo-inverse); ``af`` =
     [deadband N, lag, t_fail s] (:data:`ACT_F_DEADBAND`, ...); the allocator's pseudo-inverse,
     B and thrust bounds (N) before and after the failure; ``thrust`` (n_thr,) N; ``k_v``
     N·m per V and ``v_lim`` V of the joint drives.
@@ -206,9 +236,11 @@ class PoolActuationArrays(NamedTuple):
     thrust: np.ndarray
     k_v: np.ndarray
     v_lim: np.ndarray
+    lsq: LSQArrays
+    failed_lsq: LSQArrays
 
 
-ACT_I_FILTER, ACT_I_ANTI_WINDUP, ACT_I_FAILED = 0, 1, 2
+ACT_I_FILTER, ACT_I_ANTI_WINDUP, ACT_I_FAILED, ACT_I_LSQ = 0, 1, 2, 3
 ACT_F_DEADBAND, ACT_F_LAG, ACT_F_T_FAIL = 0, 1, 2
 
 
@@ -225,9 +257,9 @@ def direct_arrays() -> PoolActuationArrays:
     """Placeholder actuation arrays (same types as the pool's) for ACT_DIRECT."""
     f0 = np.zeros(0)
     m0 = np.zeros((0, 4))
-    return PoolActuationArrays(np.zeros(3, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0,
+    return PoolActuationArrays(np.zeros(4, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0,
                                f0, m0, m0.T.copy(), f0, f0, m0, m0.T.copy(), f0, f0, f0, f0,
-                               f0)  # fmt: skip
+                               f0, empty_lsq(), empty_lsq())  # fmt: skip
 
 
 class PlantArgs(NamedTuple):

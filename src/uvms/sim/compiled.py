@@ -37,7 +37,8 @@ pool sensors on nine DOFs, :mod:`uvms.sensing.scaled`: the same kernel on nine
 channels, then ξ = Jᵀ(ψ_meas) ζ̇). Actuation: ``ACT_DIRECT`` (the plant
 receives the command; it is also τ(k−1)) or ``ACT_POOL`` (Section III.D:
 filter, sign compensator, pseudo-inverse allocation with a thruster failure
-switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`).
+switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`, or
+with the bounded-LSQ allocator :func:`uvms.actuation.pool._apply_lsq`).
 A stage with a compiled form provides ``compiled_arrays(state)`` (the named
 arrays the compiled step works on, :class:`~uvms.framework.forms.PoolSensingArrays`
 or :class:`~uvms.framework.forms.PoolActuationArrays`, sharing the state ``reset`` gave) and
@@ -53,7 +54,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..actuation.pool import _apply_pinv
+from ..actuation.pool import _apply_lsq, _apply_pinv
 from ..control.ctc import ctc_law
 from ..control.dtde import dtde_law
 from ..control.pid import pid_law
@@ -70,6 +71,7 @@ from ..framework.forms import (  # noqa: F401
     ACT_I_ANTI_WINDUP,
     ACT_I_FAILED,
     ACT_I_FILTER,
+    ACT_I_LSQ,
     ACT_POOL,
     CTC_INV_GAIN,
     CTC_K_D,
@@ -254,7 +256,12 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         if act.code == ACT_POOL:
             if ai[ACT_I_FAILED] == 0 and chunk.t_grid[k] >= af[ACT_F_T_FAIL]:
                 ai[ACT_I_FAILED] = 1  # the failed thruster is stuck at zero from now on
-            if ai[ACT_I_FAILED] == 0:
+            if ai[ACT_I_LSQ] != 0:  # the bounded-LSQ allocator
+                _apply_lsq(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0,
+                           aa.lsq if ai[ACT_I_FAILED] == 0 else aa.failed_lsq, af[ACT_F_DEADBAND],
+                           af[ACT_F_LAG], aa.thrust, aa.k_v, aa.v_lim, ai[ACT_I_ANTI_WINDUP] != 0,
+                           tau_app, fbk, f_out, volts, deficit)  # fmt: skip
+            elif ai[ACT_I_FAILED] == 0:
                 _apply_pinv(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0, aa.B_pinv,
                             aa.B, aa.lo, aa.hi, af[ACT_F_DEADBAND], af[ACT_F_LAG], aa.thrust,
                             aa.k_v, aa.v_lim, ai[ACT_I_ANTI_WINDUP] != 0, tau_app, fbk, f_out,
