@@ -13,6 +13,9 @@ Prints, in one run on one machine:
 * the wall time of the 200,000-step pool experiment, and the rate of the
   4,000-step bluerov2-alpha5 run (10 DOFs, RK4 x 20 substeps);
 * ``simulate_batch`` throughput with 1 and 2 threads;
+* each stage compiled for issue 19 (CTC, SMC, scaled-pool sensing, held
+  readings, bounded-LSQ allocation) in the Python and the compiled loop
+  (``--stages-only``: just those rows);
 * the DTDE step latency from Python (median and p99, µs).
 
 Every rate is given by wall time and by CPU time (``time.process_time``):
@@ -59,6 +62,43 @@ def loop_rate(scenario: str, integrator: str | None, repeats: int):
         steps = r.steps
         best_w, best_c = min(best_w, r.wall_s), min(best_c, cpu)
     return steps, steps / best_w, steps / best_c
+
+
+#: the stages compiled for issue 19: (label, scenario, changes, duration s)
+STAGE_CASES = (
+    ("CTC", "tuned-ctc", {}, 2.0),
+    ("SMC", "tuned-smc", {}, 2.0),
+    ("scaled-pool sensing (TDC)", "tuned-tdc", {"sensing.kind": "scaled_pool"}, 2.0),
+    ("held readings (10 Hz depth)", "pool-experiment", {"sensing.depth_rate_hz": 10.0}, 0.5),
+    ("bounded-LSQ allocation", "pool-experiment", {"actuation.allocator": "bounded_lsq"}, 0.5),
+)
+
+
+def stage_rates(repeats: int):
+    """Per newly compiled stage: (label, steps, python rate, compiled rate) by wall time."""
+    import warnings
+
+    import uvms
+
+    rows = []
+    for label, name, changes, duration in STAGE_CASES:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            setup = build(uvms.replace(load_scenario(name), changes))
+        rates = []
+        for loop in ("python", "compiled"):
+            run_setup(setup, duration=0.01, loop=loop)  # JIT warm-up
+            best = min(run_setup(setup, duration=duration, loop=loop).wall_s
+                       for _ in range(repeats))  # fmt: skip
+            rates.append(round(duration / setup.controller.T) / best)
+        rows.append((label, round(duration / setup.controller.T), *rates))
+    return rows
+
+
+def print_stage_rates(repeats: int) -> None:
+    print("newly compiled stages, control steps/s by wall time: Python loop -> compiled loop")
+    for label, steps, py, co in stage_rates(repeats):
+        print(f"  {label:>28} [{steps} steps]: {py:>9,.0f} -> {co:>9,.0f}  ({co / py:.1f}x)")
 
 
 # --- MuJoCo --------------------------------------------------------------------------
@@ -242,7 +282,14 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--scenario", default="paper-sim")
     ap.add_argument("--batch-runs", type=int, default=8, help="runs per batch (default 8)")
+    ap.add_argument("--stages-only", action="store_true",
+                    help="only the rows of the newly compiled stages")  # fmt: skip
     args = ap.parse_args()
+    if args.stages_only:
+        print("load average at start: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+        print_stage_rates(args.repeats)
+        print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))
+        return
     cpu_name = "?"
     try:
         with open("/proc/cpuinfo") as fh:
@@ -290,6 +337,7 @@ def main() -> None:
         speed = f", {bw / br[1][0]:.2f}x one thread, on {bw / bc:.2f} cores" if threads > 1 else ""
         print(f"simulate_batch {args.batch_runs} x 2 s {args.scenario}, {threads} thread(s): "
               f"{bw:>9,.0f} steps/s  ({bc:>9,.0f} per CPU-second){speed}")  # fmt: skip
+    print_stage_rates(args.repeats)
     med, p99 = dtde_latency(args.scenario)
     print(f"DTDE step latency from Python: median {med:.2f} µs, p99 {p99:.2f} µs")
     print("load average at end: {:.2f} {:.2f} {:.2f}".format(*os.getloadavg()))

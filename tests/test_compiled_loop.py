@@ -126,6 +126,41 @@ def test_overridden_builtin_falls_back(paper):
     assert r.success and np.abs(r.tau_cmd).max() <= 1.0
 
 
+def test_overridden_new_compiled_stages_fall_back():
+    # a user's subclass of a newly compiled stage runs through the Python loop, with its code
+    import uvms
+    from uvms.control.ctc import CTC
+    from uvms.sensing.scaled import ScaledPoolSensing
+
+    setup = build(uvms.replace(load_scenario("tuned-ctc"), {"sensing.kind": "scaled_pool"}))
+    calls = []
+
+    class MyCTC(CTC):
+        def step(self, state, zeta, xi, ref, tau_prev):
+            calls.append("ctrl")
+            return super().step(state, zeta, xi, ref, tau_prev)
+
+    class MySensing(ScaledPoolSensing):
+        def measure(self, state, k, zeta, xi):
+            calls.append("sens")
+            return super().measure(state, k, zeta, xi)
+
+    c0, s0 = setup.controller, setup.sensing
+    ctrl = MyCTC(c0.T, c0.model, c0.K_P, c0.K_D, n=9)
+    sens = MySensing(s0.T, s0.scale, velocity_cutoff_hz=s0.velocity_cutoff_hz)
+    assert ctrl.compiled_form() is None and sens.compiled_form() is None
+    for c, s in ((ctrl, s0), (c0, sens)):
+        assert compiled.compiled_forms(c, DirectActuation(), s) is None
+        calls.clear()
+        r = simulate(setup.plant, c, setup.reference, sensing=s, duration=0.05)
+        assert r.success and len(calls) == 50
+    # the same stages unmodified give the same run through the compiled loop
+    a = simulate(setup.plant, ctrl, setup.reference, sensing=sens, duration=0.5, seed=4)
+    b = simulate(setup.plant, c0, setup.reference, sensing=s0, duration=0.5, seed=4,
+                 loop="compiled")  # fmt: skip
+    _same(a, b)
+
+
 def test_interrupt_keeps_completed_steps(paper):
     calls = []
 
