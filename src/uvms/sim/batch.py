@@ -58,8 +58,12 @@ def batchable(controller, actuation=None, sensing=None) -> bool:
 @nb.njit(cache=True, parallel=True)
 def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
                  t_grid, every, full, logs, full_zeta, ccode, cib, cfb, cst, mib, mfb, k_stop,
-                 status, sen, act, ch):  # fmt: skip
-    """:func:`uvms.sim.compiled.run_steps` of every active run r (arrays indexed [r])."""
+                 status, sen, act, lsq, ch):  # fmt: skip
+    """:func:`uvms.sim.compiled.run_steps` of every active run r (arrays indexed [r]).
+
+    ``act`` is the direct actuation's placeholder arrays without their two LSQ
+    tuples, ``lsq`` one of those: a parallel loop takes no nested tuple argument.
+    """
     for r in nb.prange(zeta.shape[0]):
         if active[r]:
             k_stop[r], status[r] = compiled.run_steps(
@@ -70,7 +74,9 @@ def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c
                                    logs[4][r], logs[5][r], full_zeta[r], ch, ch, ch),
                 compiled.ControllerArgs(ccode, cib[r], cfb[r], cst[r], mib[r], mfb[r]),
                 compiled.SensingArgs(compiled.SENS_PERFECT, sen),
-                compiled.ActuationArgs(compiled.ACT_DIRECT, act),
+                compiled.ActuationArgs(compiled.ACT_DIRECT, compiled.PoolActuationArrays(
+                    act[0], act[1], act[2], act[3], act[4], act[5], act[6], act[7], act[8],
+                    act[9], act[10], act[11], act[12], act[13], act[14], act[15], lsq, lsq)),
             )  # fmt: skip
 
 
@@ -202,6 +208,7 @@ def simulate_batch(
     plant_args = compiled.PlantArgs(method, substeps, ib, fb, float(divergence_limit))
     log_arrays = tuple(logs[k] for k in ("zeta", "xi", "zm", "xm", "cmd", "app"))
 
+    act_direct = compiled.direct_arrays()
     t0 = time.perf_counter()
     for c0 in range(0, n_steps, chunk):
         c1 = min(n_steps, c0 + chunk)
@@ -217,7 +224,8 @@ def simulate_batch(
         _batch_steps(
             c0, c1, plant_args, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
             t_grid, log_every, full, log_arrays, full_zeta, forms[0][0], cib, cfb, cst, mib, mfb,
-            k_stop, status, compiled.perfect_arrays(n), compiled.direct_arrays(), np.zeros((0, 0)),
+            k_stop, status, compiled.perfect_arrays(n), act_direct[:16], act_direct.lsq,
+            np.zeros((0, 0)),
         )  # fmt: skip
         for i in np.flatnonzero(active & (status != 0)):
             active[i] = False
