@@ -50,7 +50,8 @@ def random_arm(rng, n_links):
     movable = []
     for k in range(n_links):
         A = rng.normal(size=(3, 3)) * 0.1
-        inertia = A @ A.T + 1e-3 * np.eye(3)
+        S = A @ A.T + 1e-3 * np.eye(3)  # second moments of a mass distribution, m^2 kg
+        inertia = np.trace(S) * np.eye(3) - S  # its inertia: a physical rigid body
         mass = float(rng.uniform(0.1, 3.0))
         links.append(
             f'<link name="l{k}">'
@@ -410,6 +411,7 @@ def test_energy_conserved_without_damping_and_dissipated_with_it(dofs):
         free_tree = dataclasses.replace(
             t, veh_lin_damp=t.veh_lin_damp * 0, veh_quad_damp=t.veh_quad_damp * 0,
             strip_coef=t.strip_coef * 0, joint_damp=t.joint_damp * 0,
+            q_lower=None, q_upper=None,  # joint stops dissipate (tests/test_joint_stops.py)
         )  # fmt: skip
         free = UVMS(plant._pin_model, free_tree, plant.spec, plant.options)
         assert np.any(free.tree.inertia_a != 0) and np.any(free.tree.buoyancy != 0)

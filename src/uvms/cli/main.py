@@ -15,14 +15,15 @@ import contextlib
 import os
 import signal
 import sys
+import warnings
 
 from .._version import __version__
 from ..errors import UVMSError
-from . import animate, compare, export, model, report, run, show, stability, sweep, tune
+from . import animate, compare, export, hil, model, report, run, show, stability, sweep, tune
 from . import list as list_verb
 
 #: The verbs in the order ``uvms --help`` lists them.
-VERBS = (list_verb, show, animate, compare, export, model, report, run, stability, sweep, tune)
+VERBS = (list_verb, show, animate, compare, export, hil, model, report, run, stability, sweep, tune)
 
 EPILOG = """examples:
   uvms list
@@ -68,7 +69,13 @@ def _terminate_as_interrupt():
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """A Python warning as one ``warning:`` line on stderr (no source file and line)."""
+    (file or sys.stderr).write(f"warning: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
+    warnings.showwarning = _one_line_warning
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

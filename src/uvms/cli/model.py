@@ -6,12 +6,11 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import ConfigError
 
 # Start-up time: `uvms` imports every verb module to build its parser, so the
-# machinery a verb runs is imported inside its functions.
+# machinery a verb runs is imported inside its functions (numpy too: it was
+# two thirds of `uvms --help`).
 
 HELP = """Models describe a UVMS by files: a TOML model file (vehicle in Fossen/SNAME
 notation, thrusters, drives, per-link hydrodynamics) and the arm's URDF. Built-in models
@@ -32,7 +31,7 @@ def register(subparsers) -> None:
         description="Describe a built-in model or a model file: its DOFs and joint names, "
         "masses, the diagonal of M at rest (rigid and added), weight minus buoyancy and the "
         "righting arm, the thruster matrix with its rank and wrench limits per axis, and the "
-        "joint torque limits. --toml prints the file itself.",
+        "joint torque limits and position ranges. --toml prints the file itself.",
     )
     p.add_argument("model", help="built-in name (see `uvms model list`) or a .toml path")
     p.add_argument("--toml", action="store_true", help="print the model file (to copy and edit)")
@@ -69,11 +68,31 @@ def _check(plant, source) -> None:
         raise ConfigError(f"{source}: " + "; ".join(msgs))
 
 
+def _authority_notes(plant) -> list[str]:
+    """What a run with ``actuation.kind = "thrusters"`` would need (the same test it makes)."""
+    lacking = plant.unactuated_dofs()
+    if not lacking:
+        return []
+    return [
+        f"the thrusters cannot produce vehicle DOF(s) {', '.join(lacking)} independently; a "
+        "scenario with actuation.kind = 'thrusters' must leave them uncontrolled "
+        "(controller.controlled false), else `uvms run` refuses it"
+    ]
+
+
 def cmd_check(args) -> int:
+    import warnings
+
     from ..model.files import resolve
 
-    plant = _load(args.model)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        plant = _load(args.model)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
     _check(plant, resolve(args.model))
+    for m in _authority_notes(plant):
+        print(f"warning: {m}", file=sys.stderr)
     n_thr = len(plant.spec.thrusters)
     print(
         f"ok: {plant.spec.name}: {plant.dof} DOFs ({plant.vehicle_dofs} vehicle + "
@@ -83,11 +102,15 @@ def cmd_check(args) -> int:
 
 
 def _fmt(x: float) -> str:
+    import numpy as np
+
     return f"{x:10.4g}" if np.isfinite(x) else "      none"
 
 
 def describe(plant) -> str:
     """The text of ``uvms model show``."""
+    import numpy as np
+
     spec, t = plant.spec, plant.tree
     nvv = len(plant.vehicle_axes)
     z0 = np.zeros(plant.dof)
@@ -165,6 +188,17 @@ def describe(plant) -> str:
         for k, name in enumerate(plant.dof_names[nvv:]):
             unit = "N m" if plant.dof_units[nvv + k] == "rad" else "N"
             lines.append(f"  {name:<12} {_fmt(lim[k])} {unit if np.isfinite(lim[k]) else ''}")
+        lo, hi = plant.position_limits()
+        lines.append("joint position ranges (URDF <limit lower upper>, enforced as stops):")
+        for k, name in enumerate(plant.dof_names[nvv:]):
+            i = nvv + k
+            if not (np.isfinite(lo[i]) or np.isfinite(hi[i])):
+                lines.append(f"  {name:<12} unlimited")
+            elif plant.dof_units[i] == "rad":
+                deg = f"({np.degrees(lo[i]):.1f} .. {np.degrees(hi[i]):.1f} deg)"
+                lines.append(f"  {name:<12} {lo[i]:.4g} .. {hi[i]:.4g} rad {deg}")
+            else:
+                lines.append(f"  {name:<12} {lo[i]:.4g} .. {hi[i]:.4g} m")
     hyd = [name for name, *_ in t.link_hydro]
     lines.append(f"links with hydrodynamics (strip theory): {', '.join(hyd) or 'none'}")
     return "\n".join(lines)
@@ -194,6 +228,6 @@ def cmd_show(args) -> int:
     plant = _load(args.model)
     print(f"file: {resolve(args.model)}")
     print(describe(plant))
-    for m in plant.check():
+    for m in plant.check() + _authority_notes(plant):
         print(f"warning: {m}")
     return 0

@@ -157,6 +157,9 @@ class Tree:
     pin_q: tuple = field(repr=False)
     vperm: np.ndarray = field(repr=False)
     link_hydro: tuple = ()
+    #: (n,) joint position stops (rad or m; ±inf: none; the vehicle DOFs have none)
+    q_lower: np.ndarray | None = None
+    q_upper: np.ndarray | None = None
 
     @property
     def nb(self) -> int:
@@ -188,19 +191,23 @@ def _urdf_collision_cylinders(xml: str) -> dict[str, tuple]:
 def _read_urdf(spec: ModelFile, base_dir: Path | None, urdf_text: str | None, source: str):
     path = None
     if urdf_text is None:
+        from ..io import read_input_text
+
         path = (base_dir or Path(".")) / spec.arm.urdf
-        try:
-            urdf_text = path.read_text(encoding="utf-8")
-        except OSError as exc:
+        if not path.exists():
             raise ConfigError(
-                f"{source}: arm.urdf = {spec.arm.urdf!r}: cannot read {path} ({exc.strerror}); "
+                f"{source}: arm.urdf = {spec.arm.urdf!r}: cannot read {path} (no such file); "
                 "give a path relative to the model file"
-            ) from None
+            )
+        urdf_text = read_input_text(path, f"{source}: arm.urdf")
     where = str(path) if path is not None else f"{source}: arm.urdf"
     try:
         ET.fromstring(urdf_text)
     except ET.ParseError as exc:
         raise ConfigError(f"{where}: not valid XML ({exc}); fix the URDF") from None
+    from .checks import check_urdf
+
+    check_urdf(urdf_text, where)
     return urdf_text, where
 
 
@@ -233,15 +240,17 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
     model.appendBodyToJoint(
         base, pin.Inertia(veh.mass, np.array(veh.r_g, float), I_cg), pin.SE3.Identity()
     )
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0 and foam.density > 0:  # issue 18: trim foam's mass
+        m_foam = foam.density * foam.volume  # a point mass at the foam's centre
+        inertia = pin.Inertia(m_foam, np.array(foam.position, float), np.zeros((3, 3)))
+        model.appendBodyToJoint(base, inertia, pin.SE3.Identity())
     vframe = model.addFrame(pin.Frame("vehicle", base, 0, pin.SE3.Identity(), pin.FrameType.BODY))
     cyl: dict = {}
     arm = spec.arm
     if arm is not None:
         urdf_text, where = _read_urdf(spec, base_dir, urdf_text, source)
-        try:
-            arm_model = pin.buildModelFromXML(urdf_text)
-        except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
-            raise ConfigError(f"{where}: Pinocchio cannot parse the URDF ({exc}); fix it") from None
+        arm_model = _parse_urdf(urdf_text, where)
         root = ET.fromstring(urdf_text)
         children = {j.find("child").get("link") for j in root.findall("joint")}
         roots = [lk.get("name") for lk in root.findall("link") if lk.get("name") not in children]
@@ -282,6 +291,11 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
                 else:
                     q_ref[jm.idx_q] = val
             model = pin.buildReducedModel(model, ids, q_ref)
+        from .checks import check_dof_name, check_drives
+
+        check_drives(spec, urdf_joints, list(arm.lock), dict(arm.joint_names), where)
+        for urdf_name, dof_name in arm.joint_names.items():
+            check_dof_name(dof_name, f"{where}: arm.joint_names.{urdf_name}")
         unknown = sorted(set(arm.joint_names) | set(arm.joint_damping) | set(arm.armature))
         unknown = [k for k in unknown if k != "default" and k not in urdf_joints]
         if unknown:
@@ -289,8 +303,38 @@ def assemble(spec: ModelFile, options: Options, *, base_dir: Path | None = None,
                 f"{where}: arm joint_names/joint_damping/armature name {unknown}, not movable "
                 f"joints of the URDF; valid: {urdf_joints}"
             )
+    elif spec.drives:
+        raise ConfigError(
+            f"{source}: [[drives]] names {[d.joint for d in spec.drives]}, but the model has no "
+            "[arm]; remove the [[drives]] entries"
+        )
     model.gravity = pin.Motion.Zero()
     return model, _tree(spec, options, model, base, cyl, source)
+
+
+def _parse_urdf(urdf_text: str, where: str):
+    """Pinocchio's model of a URDF; urdfdom's own stderr lines go into the message
+    (on failure) or a warning (on success), never straight to the terminal."""
+    import warnings
+
+    import pinocchio as pin
+
+    from .checks import captured_stderr, clean_native_message
+
+    native: list = []
+    try:
+        with captured_stderr(native):
+            arm_model = pin.buildModelFromXML(urdf_text)
+    except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+        said = clean_native_message("".join(native))
+        extra = f"; the parser said: {said}" if said else ""
+        raise ConfigError(
+            f"{where}: Pinocchio cannot parse the URDF ({exc}{extra}); fix it"
+        ) from None
+    said = clean_native_message("".join(native))
+    if said:
+        warnings.warn(f"{where}: the URDF parser said: {said}", stacklevel=2)
+    return arm_model
 
 
 def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: str) -> Tree:
@@ -365,6 +409,11 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         inertia_a[0] = np.array(veh.added_mass, float)
     buoy[0] = spec.buoyancy()
     bmom[0] = buoy[0] * np.array(veh.r_b, float)
+    foam = veh.trim_foam
+    if foam is not None and foam.volume > 0:  # issue 18: the trim foam's buoyancy at its centre
+        b_foam = rho * g * foam.volume
+        buoy[0] += b_foam
+        bmom[0] += b_foam * np.array(foam.position, float)
     strips_b, strips_p, strips_d, strips_k = [], [], [], []
     link_hydro = []
     if arm is not None:
@@ -431,7 +480,8 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
             jd = arm.joint_damping.get(urdf_name, arm.joint_damping.get("default", 0.0))
             joint_damp[dof[b]] = jd if hydro else 0.0
             armature[dof[b]] = arm.armature.get(urdf_name, arm.armature.get("default", 0.0))
-    veh_lin = np.array(veh.linear_damping, float) if hydro else np.zeros((6, 6))
+    veh_lin = np.array(veh.linear_damping, float) + np.diag(veh.linear_damping_fill)
+    veh_lin = veh_lin if hydro else np.zeros((6, 6))
     veh_quad = np.array(veh.quadratic_damping, float) if hydro else np.zeros(6)
     ee_body, ee_off = 0, np.zeros(3)
     if arm is not None:
@@ -445,6 +495,7 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         fr = model.frames[model.getFrameId(ee_name)]
         ee_body = body_of.get(fr.parentJoint, 0)
         ee_off = np.array(fr.placement.translation)
+    q_lower, q_upper = _position_limits(model, joints, dof, n, arm)
     body_names = ["vehicle"] + [model.names[j] for j in joints[1:]]
     for name, arr in (("rigid inertia", inertia_rb), ("added mass", inertia_a)):
         if not np.all(np.isfinite(arr)):
@@ -486,4 +537,28 @@ def _tree(spec: ModelFile, opt: Options, model, base: int, cyl: dict, source: st
         pin_q=tuple(pin_q),
         vperm=vperm,
         link_hydro=tuple(link_hydro),
+        q_lower=q_lower,
+        q_upper=q_upper,
     )
+
+
+def _position_limits(model, joints, dof, n: int, arm) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) position stops per DOF from the URDF limits Pinocchio read (issue 18).
+
+    Only one-coordinate joints (revolute with limits, prismatic) have them; a
+    continuous joint, a vehicle DOF or ``arm.position_limits = false`` gives ±inf.
+    """
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+    if arm is None or not arm.position_limits:
+        return lo, hi
+    lower = np.asarray(model.lowerPositionLimit, float)
+    upper = np.asarray(model.upperPositionLimit, float)
+    for b in range(1, len(joints)):
+        jm = model.joints[int(joints[b])]
+        if jm.nq != 1:
+            continue
+        a, c = float(lower[jm.idx_q]), float(upper[jm.idx_q])
+        if abs(a) < 1e300 and abs(c) < 1e300 and a < c:
+            lo[dof[b]], hi[dof[b]] = a, c
+    return lo, hi

@@ -57,7 +57,9 @@ def resolve(name_or_path) -> Path:
 
 def model_text(name_or_path) -> str:
     """The TOML text of a model file."""
-    return resolve(name_or_path).read_text(encoding="utf-8")
+    from ..io import read_input_text
+
+    return read_input_text(resolve(name_or_path), "model file")
 
 
 def _merge(base: dict, over: dict, path: str = "") -> dict:
@@ -95,9 +97,11 @@ def parse(data: dict, source: str) -> ModelFile:
 
 def read(name_or_path, overrides: dict | None = None) -> tuple[ModelFile, Path, str]:
     """(spec, directory, source name) of a model file, with ``overrides`` merged in."""
+    from ..io import read_input_text
+
     path = resolve(name_or_path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(read_input_text(path, "model file"))
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc}); fix the file") from None
     if overrides:
@@ -135,3 +139,45 @@ def load(name_or_path, **overrides):
     file_over, options = split_overrides(overrides)
     spec, base_dir, source = read(name_or_path, file_over)
     return from_spec(spec, options, base_dir=base_dir, source=source)
+
+
+def bundle(plant) -> list[tuple[str, bytes]]:
+    """The files that define a plant built from a model file on disk, for a run directory.
+
+    Returns ``(relative name, content)`` pairs: the model file (its own name), its URDF
+    and the meshes the URDF names by relative path, at the same relative paths as
+    beside the model file, so that the copies load alone. A URDF named by an absolute
+    path or one outside the model's folder goes to ``urdf/NAME`` and the copied model
+    file names it there. Empty for a built-in model (its files ship with uvms) or a
+    plant built from parameters.
+    """
+    import re
+    import xml.etree.ElementTree as ET
+
+    from ..io import read_input_text
+
+    src = Path(str(getattr(plant, "_source", "")))
+    builtin = builtin_path("any").parent  # (resources.files may be a MultiplexedPath)
+    if not src.is_file() or builtin.resolve() in src.resolve().parents:
+        return []
+    text = read_input_text(src, "model file")
+    out = []
+    arm = plant.spec.arm
+    if arm is not None:
+        urdf = src.parent / arm.urdf
+        rel = Path(arm.urdf)
+        if rel.is_absolute() or ".." in rel.parts:
+            rel = Path("urdf") / urdf.name
+            text = re.sub(r'(?m)^(\s*urdf\s*=\s*)(["\']).*?\2', lambda m: f'{m.group(1)}"{rel}"',
+                          text, count=1)  # fmt: skip
+        urdf_text = read_input_text(urdf, "arm.urdf")
+        out.append((rel.as_posix(), urdf_text.encode("utf-8")))
+        for mesh in ET.fromstring(urdf_text).iter("mesh"):
+            name = mesh.get("filename") or ""
+            mp = Path(name)
+            if not name or "://" in name or mp.is_absolute() or ".." in mp.parts:
+                continue  # package:// and absolute meshes are not copied
+            f = urdf.parent / mp
+            if f.is_file():
+                out.append(((rel.parent / mp).as_posix(), f.read_bytes()))
+    return [(src.name, text.encode("utf-8"))] + out

@@ -211,11 +211,28 @@ class UVMS:
         return pos[b] + R[b] @ self._tree.ee_offset
 
     def end_effector_positions(self, zetas: np.ndarray) -> np.ndarray:
-        """Vectorised :meth:`end_effector_position` over rows of ``zetas`` (N, n)."""
+        """:meth:`end_effector_position` of every row of ``zetas`` (N, n): (N, 3), m.
+
+        The same compiled kinematics pass and the same arithmetic per row as
+        :meth:`end_effector_position`, so the values are bit-for-bit the same
+        (the run records in ``tests/test_behaviour_golden.py`` hash them), with
+        the work arrays allocated once rather than per row: a run's log has
+        tens of thousands of rows.
+        """
         zetas = np.asarray(zetas, dtype=float)
+        if zetas.size == 0:
+            return np.empty((0, 3))
+        if zetas.ndim != 2 or zetas.shape[1] != self.dof:
+            raise ShapeError(f"zetas must have shape (N, {self.dof}), got {zetas.shape}")
+        nb_, n = self._tree.nb, self.dof
+        R, pos = np.empty((nb_, 3, 3)), np.empty((nb_, 3))
+        V, C, J = np.empty((nb_, 6)), np.empty((nb_, 6)), np.empty((nb_, 6, n))
+        xi0, packed, kin = np.zeros(n), self._packed, kernels.kinematics
+        b, off = self._tree.ee_body, self._tree.ee_offset
         out = np.empty((len(zetas), 3))
-        for k, z in enumerate(zetas):
-            out[k] = self.end_effector_position(z)
+        for k in range(len(zetas)):
+            kin(zetas[k], xi0, packed, R, pos, V, C, J)
+            out[k] = pos[b] + R[b] @ off
         return out
 
     def potential_energy(self, zeta) -> float:
@@ -271,11 +288,10 @@ class UVMS:
         th = self._spec.thrusters
         if th:
             out["thruster_position"] = np.array([x.position for x in th], float)
-            out["thruster_direction"] = np.array(
-                [np.asarray(x.direction, float) / np.linalg.norm(x.direction) for x in th]
-            )
-            out["thruster_f_min"] = np.array([x.f_min for x in th], float)
-            out["thruster_f_max"] = np.array([x.f_max for x in th], float)
+            from .spec import unit_direction
+
+            out["thruster_direction"] = np.array([unit_direction(x.direction) for x in th])
+            out["thruster_f_min"], out["thruster_f_max"] = self.thrust_limits()
             out["thruster_names"] = tuple(x.name for x in th)
         return out
 
@@ -293,9 +309,10 @@ class UVMS:
         thrusters.
         """
         cols = []
+        from .spec import unit_direction
+
         for t in self._spec.thrusters:
-            d = np.array(t.direction, float)
-            d /= np.linalg.norm(d)
+            d = unit_direction(t.direction)
             r = np.array(t.position, float)
             cols.append(np.concatenate([d, np.cross(r, d)]))
         B = np.array(cols, float).reshape(-1, 6).T
@@ -303,8 +320,9 @@ class UVMS:
 
     def thrust_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """(f_min, f_max) per thruster, N."""
-        th = self._spec.thrusters
-        return np.array([t.f_min for t in th]), np.array([t.f_max for t in th])
+        from ..actuation.pwm import thruster_limits
+
+        return thruster_limits(self._spec)
 
     def wrench_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Per vehicle axis, the least and greatest generalized force the thrusters give
@@ -335,6 +353,35 @@ class UVMS:
                     out[k] = drives[key]
         return out
 
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position stops per DOF (rad or m), ±inf where there is none
+        (vehicle DOFs, continuous joints): the URDF's ``<limit lower upper>`` (issue 18)."""
+        t = self._tree
+        if t.q_lower is None:
+            return np.full(self.dof, -np.inf), np.full(self.dof, np.inf)
+        return np.array(t.q_lower, float), np.array(t.q_upper, float)
+
+    def apply_joint_stops(self, zeta, xi) -> bool:
+        """Python twin of the kernels' joint stops (in place; True if a stop acted).
+
+        A joint past its stop is put on it; a velocity into the stop is removed by
+        the impulse of least kinetic-energy change, ξ ← ξ − M⁻¹e_j ξ_j/(M⁻¹)_jj.
+        """
+        lo, hi = self.position_limits()
+        over, under = zeta > hi, zeta < lo
+        if not (over.any() or under.any()):
+            return False
+        zeta[over], zeta[under] = hi[over], lo[under]
+        Minv = np.linalg.inv(self.mass_matrix(zeta))
+        for _ in range(4):
+            into = ((zeta >= hi) & (xi > 0)) | ((zeta <= lo) & (xi < 0))
+            if not into.any():
+                break
+            for j in np.flatnonzero(into):
+                xi -= Minv[:, j] * (xi[j] / Minv[j, j])
+                xi[j] = 0.0
+        return True
+
     def generalized_limits(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lo, hi) per DOF: :meth:`wrench_limits` on the vehicle, ±:meth:`torque_limits` on
         the joints; None if the model has no thrusters."""
@@ -354,20 +401,29 @@ class UVMS:
         M = self.mass_matrix(np.zeros(self.dof))
         if np.linalg.eigvalsh(M).min() <= 0:
             msgs.append("the mass matrix at rest is not positive definite")
-        if self._spec.thrusters:
-            B = self.thruster_matrix()
-            names = self.dof_names[: self._nvv]
-            for i in range(self._nvv):
-                others = np.delete(B, i, axis=0)
-                # DOF i is producible iff some f moves axis i: B's row i is not all zero
-                # and is not forced by the other rows (rank drops without it)
-                if np.linalg.matrix_rank(B) == np.linalg.matrix_rank(others) or not np.any(B[i]):
-                    msgs.append(
-                        f"the thrusters cannot produce a force on vehicle DOF {names[i]} "
-                        f"independently (thruster matrix rank {np.linalg.matrix_rank(B)} < "
-                        f'{self._nvv}); add or re-orient [[thrusters]], or use dofs = "4dof"'
-                    )
         return msgs
+
+    def unactuated_dofs(self, controlled=None) -> list[str]:
+        """Vehicle DOFs (of the ``controlled`` ones; all if None) the thrusters cannot
+        produce independently of the other controlled ones (empty: all can; no thrusters:
+        empty). The one test both ``uvms model check`` and a thruster-actuated run use:
+        DOF i is producible iff B's rows of the controlled DOFs have full rank."""
+        if not self._spec.thrusters:
+            return []
+        nvv = self._nvv
+        ctrl = np.ones(nvv, bool) if controlled is None else np.asarray(controlled, bool)[:nvv]
+        B = self.thruster_matrix()[ctrl]
+        names = [self.dof_names[i] for i in np.flatnonzero(ctrl)]
+        if not B.shape[0]:
+            return []
+        rank = np.linalg.matrix_rank(B)
+        if rank == B.shape[0]:
+            return []
+        return [
+            names[i]
+            for i in range(len(names))
+            if not np.any(B[i]) or np.linalg.matrix_rank(np.delete(B, i, axis=0)) == rank
+        ]
 
     # --- derived models -------------------------------------------------
     def with_model_error(self, *, added_mass: float = 1.0, damping: float = 1.0,

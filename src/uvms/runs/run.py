@@ -13,6 +13,7 @@ marked incomplete.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import platform
 import threading
 import warnings
@@ -98,13 +99,71 @@ def check_memory(setup) -> int:
     )
 
 
+#: CPU seconds numba takes to compile the closed loop of ``paper-sim`` into an empty cache
+#: on a 2-core 2 GHz-class x86_64 (33 s measured, benchmarks/bench_loop.py "cold cache"
+#: row). The compiled loop carries every built-in compiled stage and both integrators,
+#: so the other scenarios take about as long.
+COLD_COMPILE_CPU_S = 35.0
+
+
+def compile_estimate(cpu_s: float = COLD_COMPILE_CPU_S) -> str:
+    """The "compiling kernels" line: ``cpu_s`` on an idle machine, and a bound on a busy one.
+
+    Compilation runs on one core. With a load average above the core count
+    the process gets between about cores / load of a core (the bound given)
+    and a whole one: measured at load 10.5 on 2 cores, a cold compile of
+    32 s CPU took 76 s.
+    """
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        load = 0.0
+    stretch = load / cores
+    busy = (
+        f", up to {cpu_s * stretch:.0f} s on this busy machine (load {load:.1f} on {cores} cores)"
+        if stretch > 1.25
+        else ""
+    )
+    where = kernel_cache_dir()
+    cache = f"cached in {where} for later runs" if where else "cached for later runs"
+    return f"compiling kernels (first run only, about {cpu_s:.0f} s{busy}; {cache})"
+
+
+def kernel_cache_dir() -> str | None:
+    """Where numba caches the compiled loop (its ``__pycache__``, a user-wide cache
+    directory when that is not writable, or ``NUMBA_CACHE_DIR``), or None if unknown."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    return getattr(cache, "_cache_path", None)
+
+
+def _kernels_cached() -> bool:
+    """False if numba's cache has no index for the compiled loop at all (a first run)."""
+    from ..sim import compiled
+
+    cache = getattr(getattr(compiled, "run_steps", None), "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return index is None or os.path.exists(index)
+
+
 def _warm_up(setup, say: Callable[[str], None]) -> None:
     """Compile every kernel (numba caches them on disk after the first run), so that
     ``sim_wall_s`` measures the loop. Loading cached kernels takes well under a
-    second; if it takes over 2 s, they are being compiled, and the user is told."""
-    timer = threading.Timer(2.0, say, ["compiling kernels (first run only, about 10 s)"])
+    second. With no cache at all the user is told at once; otherwise if the
+    warm-up takes over 2 s (a new specialisation is being compiled), stretched by
+    the load average per core (loading alone took over 2 s at load 10 on 2 cores)."""
+    try:
+        stretch = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+    except OSError:  # not available on this platform
+        stretch = 1.0
+    timer = threading.Timer(2.0 * stretch, lambda: say(compile_estimate()))
     timer.daemon = True
-    timer.start()
+    if _kernels_cached():
+        timer.start()
+    else:
+        say(compile_estimate())
     try:
         warm = run_setup(setup, duration=2 * setup.controller.T)
     finally:
@@ -244,29 +303,85 @@ def run_loaded(
     rd = RunDir(out, overwrite=overwrite, meta=_manifest_meta(as_run, scenario, resolved))
     with rd:
         atomic_write_text(out / "scenario.toml", as_run)
+        copy_model(setup.plant, rd)
         return _run_and_write(setup, rd, warn_msgs, progress, figures, notify)
 
 
+#: the run directory's folder for the copy of a custom model (model file, URDF, meshes)
+MODEL_DIR = "model"
+
+
+def copy_model(plant, rd: RunDir) -> str | None:
+    """Copy a custom model's files into ``RUN/model/`` (listed and hashed in the manifest
+    like every file), so the run directory is self-contained: ``uvms report``,
+    ``animate`` and replays load the copies, never the originals, which may change.
+    Records ``model_copy`` (the copied model file) and ``model_source`` in the manifest."""
+    from ..io import atomic_write_with
+    from ..model.files import bundle
+
+    files = bundle(plant)
+    if not files:
+        return None
+    for name, data in files:
+        p = rd.path / MODEL_DIR / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_with(p, lambda tmp, data=data: Path(tmp).write_bytes(data))
+    copy = f"{MODEL_DIR}/{files[0][0]}"
+    rd.update(model_copy=copy, model_source=str(Path(plant._source).resolve()))
+    return copy
+
+
 def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> RunOutput:
-    scenario, out = setup.scenario, rd.path
+    scenario = setup.scenario
     say = notify or (lambda text: None)
     _warm_up(setup, say)
     result = run_setup(setup, progress=progress, log_every=scenario.output.every)
+    return write_result(setup, rd, result, warn_msgs, figures, say)
+
+
+def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> RunOutput:
+    """Write a finished (or interrupted) :class:`~uvms.sim.result.SimResult` into the open
+    run directory ``rd``: trajectory, metrics, figures, manifest status. Shared by
+    ``uvms run`` and ``uvms hil ardusub`` (a flight logged frame by frame)."""
+    scenario, out = setup.scenario, rd.path
     if result.info.get("interrupted"):
         say("saving partial results… (Ctrl-C again to abort)")
     rd.update(message=result.message, steps=result.steps)
-    # the trajectory first, and shielded: a second Ctrl-C cannot lose it
+    # the trajectory first, and shielded: a second Ctrl-C cannot lose it. Deflating the npz
+    # (0.36 s CPU for paper-sim's 11 MB of arrays, in proportion for longer logs) runs in a
+    # thread beside the Parquet file, metrics and figures: zlib releases the GIL. Level 1:
+    # 1-2 % larger files than level 6 (paper-sim 7.30 vs 7.24 MB, pool 83 vs 82 MB), 3/4 the time.
     with deferred_sigint():
         arrays = trajectory_arrays(setup, result)
         meta = trajectory_meta(setup, result)
         arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
-        atomic_savez(out / "trajectory.npz", **arrays)
-    write_parquet(out / "trajectory.parquet", arrays, meta)
+        npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
+    try:
+        write_parquet(out / "trajectory.parquet", arrays, meta)
+        metrics = _metrics(setup, result, warn_msgs)
+        atomic_write_json(out / "metrics.json", metrics)
+        if figures and result.rows > 1:
+            _figures(setup, result, out, scenario.analysis.steady_from)
+    finally:
+        with deferred_sigint():  # whatever ended the block, the trajectory file is whole
+            npz.wait()
+    if result.info.get("interrupted"):
+        status = "interrupted"
+    else:
+        status = "complete" if result.success else "failed"
+    rd.finish(status, result.message)
+    return RunOutput(out, result, metrics, warn_msgs)
+
+
+def _metrics(setup, result, warn_msgs) -> dict:
+    """``metrics.json`` of a finished (or interrupted) run, paper tables included."""
+    scenario = setup.scenario
     steady = scenario.analysis.steady_from
     if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure
         metrics = _no_metrics(setup, result, steady)
     else:
         metrics = metrics_dict(setup, result, steady)
+    warn_msgs.extend(saturation_warnings(setup, result))
     metrics["warnings"] = warn_msgs
     metrics["output_every"] = result.every
     metrics["logged_rows"] = result.rows
@@ -282,15 +397,62 @@ def _run_and_write(setup, rd: RunDir, warn_msgs, progress, figures, notify) -> R
             "experiment could measure it; ee_rms_m/ee_max_m include the vehicle's x, y drift"
         )
         metrics["printed_tables"] = [format_tables(t2, t3)]
-    atomic_write_json(out / "metrics.json", metrics)
-    if figures and result.rows > 1:
-        _figures(setup, result, out, steady)
-    if result.info.get("interrupted"):
-        status = "interrupted"
-    else:
-        status = "complete" if result.success else "failed"
-    rd.finish(status, result.message)
-    return RunOutput(out, result, metrics, warn_msgs)
+    return metrics
+
+
+class _Background(threading.Thread):
+    """``fn(*args, **kwargs)`` in a thread; :meth:`wait` joins it and re-raises its error."""
+
+    def __init__(self, fn, *args, **kwargs):
+        super().__init__(name="uvms-writer")
+        self._call, self._error = (fn, args, kwargs), None
+        self.start()
+
+    def run(self) -> None:
+        fn, args, kwargs = self._call
+        try:
+            fn(*args, **kwargs)
+        except BaseException as exc:  # noqa: BLE001 - handed to the waiting thread
+            self._error = exc
+
+    def wait(self) -> None:
+        self.join()
+        if self._error is not None:
+            raise self._error
+
+
+#: a first command this many times the actuator limit saturates it beyond doubt
+SATURATION_FACTOR = 10.0
+
+
+def saturation_warnings(setup, result) -> list[str]:
+    """Warn when the controller's first command exceeds the actuator limits on controlled
+    DOFs by :data:`SATURATION_FACTOR` or more: gains so large (K_P = 1e300) that every
+    step is clipped at the limits, so the run says nothing about the law. Uses the model's
+    generalized limits (thruster wrench per axis, joint torque limits); none without them.
+    """
+    lims = getattr(setup.plant, "generalized_limits", lambda: None)()
+    if lims is None or result.rows == 0 or result.steps == 0:
+        return []
+    lo, hi = (np.asarray(x, float) for x in lims)
+    cmd = np.asarray(result.tau_cmd[0], float)
+    ctrl = getattr(setup.controller, "controlled", None)
+    on = np.ones(cmd.size, bool) if ctrl is None else np.asarray(ctrl, bool)
+    names = list(result.dof_names)
+    bad = []
+    with np.errstate(all="ignore"):
+        for i in np.flatnonzero(on):
+            lim = hi[i] if cmd[i] > 0 else -lo[i]
+            if not np.isfinite(cmd[i]) or (np.isfinite(lim) and lim > 0
+                                           and abs(cmd[i]) >= SATURATION_FACTOR * lim):  # fmt: skip
+                bad.append(f"{names[i]} ({cmd[i]:.3g} against a limit of {lim:.3g})")
+    if not bad:
+        return []
+    return [
+        f"the first command exceeds the actuator limits {SATURATION_FACTOR:g} times or more on "
+        f"{', '.join(bad)}: the gains saturate the actuators from the first step, so the run "
+        "shows the limits, not the control law; lower the gains (controller.K_P, K_D)"
+    ]
 
 
 def _no_metrics(setup, result, steady_from: float) -> dict:

@@ -128,6 +128,10 @@ def column_specs(arrays: dict, meta: dict) -> list[tuple[str, np.ndarray, str, s
     if "thrust" in arrays:
         for i in range(arrays["thrust"].shape[1]):
             add(f"thrust_T{i + 1}", arrays["thrust"][:, i], "N", f"thruster T{i + 1} force")
+    if "pwm" in arrays:
+        for i in range(arrays["pwm"].shape[1]):
+            add(f"pwm_T{i + 1}", arrays["pwm"][:, i], "us",
+                f"thruster T{i + 1} ESC pulse width (NaN: a newton thruster)")  # fmt: skip
     if "volts" in arrays:
         for i in range(arrays["volts"].shape[1]):
             add(f"volts_q{i + 1}", arrays["volts"][:, i], "V", f"joint {i + 1} drive voltage")
@@ -246,10 +250,18 @@ def read_run(run_dir: Path) -> tuple[list, dict]:
     run_dir = Path(run_dir)
     pq_path, npz_path = run_dir / "trajectory.parquet", run_dir / "trajectory.npz"
     if pq_path.is_file():
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        table = pq.read_table(pq_path)
-        meta = json.loads(table.schema.metadata[b"uvms"])
+        try:
+            table = pq.read_table(pq_path)
+            meta = json.loads(table.schema.metadata[b"uvms"])
+        except (pa.ArrowException, OSError, ValueError, KeyError, TypeError) as exc:
+            raise ConfigError(
+                f"{str(pq_path)!r} cannot be read ({str(exc).splitlines()[0][:200]}): the file "
+                "is corrupted or truncated; export from trajectory.npz by moving it away, or "
+                "run the scenario again"
+            ) from None
         cols = []
         for f in table.schema:
             md = {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}

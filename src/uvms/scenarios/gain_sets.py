@@ -5,11 +5,16 @@
 Built-ins live in ``uvms/scenarios/builtin/`` (``uvms list``); gain sets in
 ``uvms/scenarios/gains/`` (``uvms list --gains``): each gain set is a complete
 scenario whose ``[controller]`` table holds tuned gains.
+
+Nothing here imports numpy, numba or Pinocchio: ``uvms list`` reads names and
+descriptions through this module alone (through the loader it took over a
+second, most of ``uvms list``).
 """
 
 from __future__ import annotations
 
 import difflib
+import tomllib
 from importlib import resources
 
 from ..errors import UnknownScenarioError
@@ -55,3 +60,13 @@ def builtin_text(name: str) -> str:
         f"no built-in scenario {name!r}; valid: {', '.join(builtin_names())} (and the gain "
         f"sets of `uvms list --gains`).{hint}"
     )
+
+
+def description(name: str, *, gains: bool = False) -> str:
+    """The ``description`` of shipped scenario (or gain set, ``gains``) ``name``, unvalidated.
+
+    ``uvms list`` shows it; the loader validates a file when it is loaded, shown
+    or run, and the test suite validates every shipped one.
+    """
+    path = resources.files(_GAINS if gains else _BUILTIN).joinpath(f"{name}.toml")
+    return str(tomllib.loads(path.read_text(encoding="utf-8")).get("description", ""))

@@ -100,12 +100,14 @@ def _thrusters(scenario, plant) -> dict | None:
     act = getattr(scenario, "actuation", None)
     spec_thr = getattr(getattr(plant, "spec", None), "thrusters", None)
     if spec_thr:  # a model file's [[thrusters]] (issue 9)
-        d = np.array([t.direction for t in spec_thr], float)
+        from ..model.spec import unit_direction
+
+        lo, hi = plant.thrust_limits()  # a PWM thruster's from its curve (issue 18)
         return {
             "position": np.array([t.position for t in spec_thr], float),
-            "direction": d / np.linalg.norm(d, axis=1, keepdims=True),
-            "f_min": np.array([t.f_min for t in spec_thr], float),
-            "f_max": np.array([t.f_max for t in spec_thr], float),
+            "direction": np.array([unit_direction(t.direction) for t in spec_thr]),
+            "f_min": np.asarray(lo, float),
+            "f_max": np.asarray(hi, float),
             "names": tuple(t.name for t in spec_thr),
         }
     if act is None or act.kind != "pool":
@@ -120,6 +122,22 @@ def _thrusters(scenario, plant) -> dict | None:
         "f_max": np.array([t.f_max for t in thr]),
         "names": tuple(t.name for t in thr),
     }
+
+
+def with_model_copy(d: Path, manifest: dict, resolved):
+    """The resolved scenario with ``[plant] model`` pointing at the run's own copy of a
+    custom model (``manifest["model_copy"]``), so that a run directory replays what ran."""
+    copy = manifest.get("model_copy")
+    if not isinstance(resolved, dict) or not isinstance(copy, str):
+        return resolved
+    p = d / copy
+    if ".." in Path(copy).parts or not p.is_file():
+        raise RunDirError(f"{d}: the run's copy of its model, {copy}, is missing; run it again")
+    import copy as _copy
+
+    out = _copy.deepcopy(resolved)
+    out.setdefault("plant", {})["model"] = str(p.resolve())
+    return out
 
 
 def load_run(path) -> RunData:
@@ -159,7 +177,7 @@ def load_run(path) -> RunData:
     n = int(np.argmin(good)) if not good.all() else t.size
     if n < 1:
         raise RunDirError(f"{traj}: the first state is not finite; nothing to draw")
-    resolved = manifest.get("scenario_resolved")
+    resolved = with_model_copy(d, manifest, manifest.get("scenario_resolved"))
     text = (
         (d / "scenario.toml").read_text(encoding="utf-8") if (d / "scenario.toml").is_file() else ""
     )

@@ -27,12 +27,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ...errors import ConfigError
-from ...io import atomic_write_json, atomic_write_text
+from ...io import atomic_write_json, atomic_write_text, read_input_text
 from ...scenarios.loader import build, validate
 from .execute import _batch_key, run_batch, run_task
 from .figures import sweep_figures
 from .spec import Run, SweepPlan, expand, load_spec
-from .table import read_rows, row_for, write_table
+from .table import read_rows, row_for
 
 # Start-up time: dask.distributed (also behind ._plugin) and tqdm load only when a sweep runs.
 
@@ -187,12 +187,33 @@ def run_tasks(
                 if on_result:
                     on_result(run, r)
             f.release()
+    except BaseException:
+        if own:  # Ctrl-C / SIGTERM: stop quietly and promptly (no CRITICAL tracebacks)
+            _silence_distributed()
+        raise
     finally:
         if own:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            _close(client, cluster)
     return results
+
+
+def _silence_distributed() -> None:
+    """Mute distributed's loggers: a shutdown on Ctrl-C makes them log CRITICAL tracebacks
+    of the tasks it cancels, which say nothing to the user."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 10)
+
+
+def _close(client, cluster) -> None:
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        client.close(timeout=3)
+    if cluster is not None:
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=3)
 
 
 @dataclass
@@ -207,10 +228,13 @@ class SweepOutcome:
     figures: list[Path] = field(default_factory=list)
 
 
-def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
-    """Rows already in DIR for this sweep; refuse a different sweep."""
+def _check_dir(out: Path, plan: SweepPlan, spec_text: str, verify: bool = True) -> list[dict]:
+    """Rows already in DIR for this sweep; refuse a different sweep, and (``verify``) a
+    results.parquet whose sha256 differs from the one the sweep recorded in sweep.json."""
     meta = out / "sweep.json"
     fp = plan.fingerprint()
+    _refuse_foreign(out)
+    old: dict = {}
     if meta.exists():
         try:
             old = json.loads(meta.read_text(encoding="utf-8"))
@@ -228,19 +252,121 @@ def _check_dir(out: Path, plan: SweepPlan, spec_text: str) -> list[dict]:
                 f"{out} has a results.parquet but no sweep.json: not a sweep directory this "
                 "version can resume; give a new --out DIR or delete it"
             )
+    path = out / "results.parquet"
+    if verify and path.exists() and old.get("results_sha256"):
+        from ...runs.rundir import sha256
+
+        known = old["results_sha256"]
+        if sha256(path) not in ([known] if isinstance(known, str) else known):
+            raise SweepDirError(
+                f"{str(path)!r} differs from what the sweep wrote (its sha256 in sweep.json "
+                "does not match): it was changed or corrupted afterwards; delete it to run "
+                "every run again, or pass --no-verify to resume from it anyway"
+            )
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "sweep.toml", spec_text)
-    atomic_write_json(meta, {
+    keep = {k: old[k] for k in ("results_sha256",) if k in old and verify}
+    atomic_write_json(meta, {**keep,
         "fingerprint": fp, "scenario": plan.spec.scenario, "base": plan.base_source,
         "runs": len(plan.runs), "varied": plan.varied, "grid": plan.grid_keys,
         "random": plan.random_keys, "controllers": plan.spec.controllers,
         "keep": plan.spec.keep, "metrics": plan.spec.metrics,
     })  # fmt: skip
-    path = out / "results.parquet"
     if not path.exists():
         return []
     ids = {r.run_id for r in plan.runs}
     return [r for r in read_rows(path) if r.get("run_id") in ids and r.get("status") in FINAL]
+
+
+#: what a sweep directory may hold besides its figures (``*.png``)
+SWEEP_FILES = ("sweep.toml", "sweep.json", "results.parquet", "runs", "report.html", ".uvms.lock")
+
+
+def _refuse_foreign(out: Path) -> None:
+    """A sweep goes into a new or empty folder or a sweep directory, never a folder that
+    holds something else (user files, a run directory): the files would mix."""
+    if not out.is_dir():
+        return
+    names = sorted(p.name for p in out.iterdir() if p.name != ".uvms.lock")
+    if not names or (out / "sweep.json").is_file():
+        return
+    what = "a uvms run directory (manifest.json)" if "manifest.json" in names else (
+        f"not a sweep directory (no sweep.json; it holds {', '.join(names[:3])}"
+        f"{', ...' if len(names) > 3 else ''})")  # fmt: skip
+    raise SweepDirError(
+        f"--out {str(out)!r} is not empty and is {what}; a sweep never mixes its files with "
+        "others: choose a new or empty directory"
+    )
+
+
+def _lock(out: Path):
+    """Hold the run directory's lock (``.uvms.lock``) on DIR while the sweep runs: a second
+    sweep into the same DIR is refused instead of running every run again."""
+    from ...runs.rundir import RunDir
+
+    out.mkdir(parents=True, exist_ok=True)
+    rd = RunDir(out, flag="--out")
+    rd.lock_existing()
+    return rd
+
+
+#: bytes one local Dask worker process is counted at before any run: Python, numpy, numba,
+#: pinocchio, distributed and uvms's compiled kernels (measured: 250 MiB resident after the
+#: warm-up on paper-sim; the rest is room for a run's temporaries)
+WORKER_BYTES = 400 * 2**20
+
+
+def cap_workers(requested: int | None, base: dict, n_runs: int, warn) -> int:
+    """Local worker processes: ``requested`` (default one per core), capped at the runs to
+    do and at what fits in the available memory (:data:`WORKER_BYTES` plus one run's
+    arrays each); ``warn(text)`` names the numbers when it caps."""
+    from ...runs.run import check_memory
+    from ...sim.simulator import available_memory, format_bytes
+
+    n = requested or default_workers()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run_bytes = check_memory(build(validate(copy.deepcopy(base), "sweep base")))
+    except ConfigError:
+        raise
+    except Exception:  # noqa: BLE001 - the runs report their own problems
+        run_bytes = 0
+    per = WORKER_BYTES + run_bytes
+    have = available_memory()
+    if have is not None:
+        fit = max(1, int(0.8 * have) // per)
+        if n > fit:
+            warn(
+                f"--workers {n}: each worker needs about {format_bytes(per)} "
+                f"({format_bytes(WORKER_BYTES)} for the process, {format_bytes(run_bytes)} for "
+                f"one run) and {format_bytes(have)} is available, which fits {fit}; using {fit}"
+            )
+            n = fit
+    return max(1, min(n, n_runs))
+
+
+def _write_results(out: Path, rows: list[dict], meta: dict) -> None:
+    """Write results.parquet, recording its sha256 in sweep.json (checked on resume).
+
+    The new sha256 is recorded before the new table replaces the old one, and the
+    previous one is kept, so a sweep killed between the two writes still resumes."""
+    from ...runs.rundir import sha256
+    from . import table
+
+    info = out / "sweep.json"
+
+    def record(tmp) -> None:
+        try:
+            data = json.loads(info.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            return
+        old = data.get("results_sha256") or []
+        old = [old] if isinstance(old, str) else list(old)
+        data["results_sha256"] = old[-1:] + [sha256(Path(tmp))]
+        atomic_write_json(info, data)
+
+    table.write_table(out / "results.parquet", rows, meta, before_replace=record)
 
 
 class _Progress:
@@ -287,6 +413,9 @@ def run_sweep(
     on_plan: Callable[[SweepPlan, int], None] | None = None,
     batch: bool = True,
     threads: int = 1,
+    max_runs: int | None = None,
+    warn: Callable[[str], None] | None = None,
+    verify: bool = True,
 ) -> SweepOutcome:
     """Expand a sweep file, run what DIR does not hold yet, write the table and figures.
 
@@ -297,15 +426,52 @@ def run_sweep(
     a few per task (the same rows; docs/sweeps.md); ``threads``: numba
     threads per batch task (1 suits one single-threaded worker per core).
     """
+
     spec_path = Path(spec_path)
     spec, here = load_spec(spec_path)
-    plan = expand(spec, here, str(spec_path))
+    plan = expand(spec, here, str(spec_path), max_runs=max_runs)
     out = Path(out) if out is not None else Path("runs") / f"sweep-{spec_path.stem}"
-    rows = _check_dir(out, plan, spec_path.read_text(encoding="utf-8"))
-    done = {r["run_id"] for r in rows}
-    todo = [r for r in plan.runs if r.run_id not in done]
-    if on_plan is not None:
-        on_plan(plan, len(done))
+    _refuse_foreign(out)
+    lock = _lock(out)
+    try:
+        if not verify and warn is not None:
+            warn(f"--no-verify: {out}/results.parquet is not checked against sweep.json")
+        rows = _check_dir(out, plan, read_input_text(spec_path, "sweep file"), verify)
+        done = {r["run_id"] for r in rows}
+        todo = [r for r in plan.runs if r.run_id not in done]
+        if client is None and scheduler is None and not in_process and todo:
+            workers = cap_workers(workers, next(iter(plan.base.values())), len(todo),
+                                  warn or (lambda text: None))  # fmt: skip
+        if on_plan is not None:
+            on_plan(plan, len(done))
+        return _run_plan(plan, spec, out, rows, done, todo, workers=workers,
+                         scheduler=scheduler, client=client, processes=processes,
+                         in_process=in_process, quiet=quiet, figures=figures, flush_s=flush_s,
+                         stop_after=stop_after, batch=batch, threads=threads)  # fmt: skip
+    finally:
+        lock.release()
+
+
+def _run_plan(
+    plan,
+    spec,
+    out,
+    rows,
+    done,
+    todo,
+    *,
+    workers,
+    scheduler,
+    client,
+    processes,
+    in_process,
+    quiet,
+    figures,
+    flush_s,
+    stop_after,
+    batch,
+    threads,
+) -> SweepOutcome:
     meta = {"uvms_sweep": plan.fingerprint()}
     t0 = time.perf_counter()
     progress = _Progress(len(plan.runs), len(done), quiet)
@@ -324,7 +490,7 @@ def run_sweep(
             progress.close()  # before the cluster shuts down
         now = time.perf_counter()
         if now - state["last"] >= flush_s:
-            write_table(path, rows, meta)
+            _write_results(out, rows, meta)
             state["last"], state["dirty"] = now, False
         if stop_after is not None and state["new"] >= stop_after:
             raise KeyboardInterrupt
@@ -337,7 +503,7 @@ def run_sweep(
     finally:
         progress.close()
         if state["dirty"] or not path.exists():
-            write_table(path, rows, meta)
+            _write_results(out, rows, meta)
     counts: dict[str, int] = {}
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
