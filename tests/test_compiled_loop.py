@@ -126,6 +126,41 @@ def test_overridden_builtin_falls_back(paper):
     assert r.success and np.abs(r.tau_cmd).max() <= 1.0
 
 
+def test_overridden_new_compiled_stages_fall_back():
+    # a user's subclass of a newly compiled stage runs through the Python loop, with its code
+    import uvms
+    from uvms.control.ctc import CTC
+    from uvms.sensing.scaled import ScaledPoolSensing
+
+    setup = build(uvms.replace(load_scenario("tuned-ctc"), {"sensing.kind": "scaled_pool"}))
+    calls = []
+
+    class MyCTC(CTC):
+        def step(self, state, zeta, xi, ref, tau_prev):
+            calls.append("ctrl")
+            return super().step(state, zeta, xi, ref, tau_prev)
+
+    class MySensing(ScaledPoolSensing):
+        def measure(self, state, k, zeta, xi):
+            calls.append("sens")
+            return super().measure(state, k, zeta, xi)
+
+    c0, s0 = setup.controller, setup.sensing
+    ctrl = MyCTC(c0.T, c0.model, c0.K_P, c0.K_D, n=9)
+    sens = MySensing(s0.T, s0.scale, velocity_cutoff_hz=s0.velocity_cutoff_hz)
+    assert ctrl.compiled_form() is None and sens.compiled_form() is None
+    for c, s in ((ctrl, s0), (c0, sens)):
+        assert compiled.compiled_forms(c, DirectActuation(), s) is None
+        calls.clear()
+        r = simulate(setup.plant, c, setup.reference, sensing=s, duration=0.05)
+        assert r.success and len(calls) == 50
+    # the same stages unmodified give the same run through the compiled loop
+    a = simulate(setup.plant, ctrl, setup.reference, sensing=sens, duration=0.5, seed=4)
+    b = simulate(setup.plant, c0, setup.reference, sensing=s0, duration=0.5, seed=4,
+                 loop="compiled")  # fmt: skip
+    _same(a, b)
+
+
 def test_interrupt_keeps_completed_steps(paper):
     calls = []
 
@@ -156,12 +191,29 @@ def test_other_controllers_equal(name):
 
 
 @pytest.mark.parametrize("name", ["tuned-smc", "tuned-ctc"])
-def test_model_based_controllers_use_python_loop(name):
+def test_model_based_controllers_equal(name):
+    # CTC and SMC evaluate M̂(ζ), f̂(ζ, ξ) of their own (scaled) model in the compiled loop
+    import uvms
+
+    changes = {"controller.model_error.added_mass": 1.3, "controller.model_error.damping": 0.7}
+    setup = build(uvms.replace(load_scenario(name), changes))
+    assert setup.controller.model.packed[1] is not setup.plant.packed[1]
+    assert not np.array_equal(setup.controller.model.packed[1], setup.plant.packed[1])
+    assert compiled.compiled_forms(setup.controller, DirectActuation(), PerfectSensing())
+    a, b = _both(setup, duration=5.0, integrator="rk4")
+    assert a.success
+    _same(a, b)
+
+
+@pytest.mark.parametrize("name", ["tuned-smc-pool", "tuned-ctc-pool"])
+def test_model_based_controllers_pool_chain_equal(name):
+    # the pool chain: noisy sensing, volts on the joints (input_gain), thrusters
     setup = build(load_scenario(name))
-    assert compiled.compiled_forms(setup.controller, DirectActuation(), PerfectSensing()) is None
-    with pytest.raises(ConfigError, match="compiled form"):
-        run_setup(setup, duration=0.01, loop="compiled")
-    assert run_setup(setup, duration=0.2).success
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    a, b = _both(setup, duration=0.5)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
 
 
 def _channelsassert_close_to_scale(a, b):
@@ -211,19 +263,99 @@ def test_pool_chain_options_equal(changes):
     _channelsassert_close_to_scale(a, b)
 
 
-def test_bounded_lsq_allocator_uses_python_loop():
+@pytest.mark.parametrize(
+    "changes",
+    [
+        # a 10 Hz depth sensor and a 25 Hz compass: held readings between fresh ones
+        {"sensing.depth_rate_hz": 10.0, "sensing.compass_rate_hz": 25.0},
+        # ... with dropouts: a dropped fresh reading is replaced, the next one is fresh
+        {"sensing.depth_rate_hz": 100.0, "sensing.dropout_rate": 0.05},
+    ],
+)
+def test_held_sensor_readings_equal(changes):
     import uvms
 
+    setup = build(uvms.replace(load_scenario("pool-experiment"), changes))
+    assert np.any(setup.sensing.sensors.hold_steps > 1)
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    # 0.9 s = 9000 steps: two noise blocks and two loop chunks
+    a, b = _both(setup, duration=0.9)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
+    # the depth reading is held: it changes only on fresh samples (every hold_steps, or
+    # the sample after a dropped fresh one)
+    hz = int(setup.sensing.sensors.hold_steps[2])
+    changed = np.flatnonzero(np.diff(a.zeta_meas[:, 2]) != 0) + 1
+    assert changed.size > 0
+    if setup.sensing.dropout_rate == 0:
+        assert np.all(changed % hz == 0)
+    else:
+        assert np.all(np.isin(changed % hz, [0, 1]))
+
+
+@pytest.mark.parametrize(
+    ("scale", "controller"), [(1.0, "tuned-dtde"), (2.0, "tuned-ctc"), (0.0, "tuned-tdc")]
+)
+def test_scaled_pool_sensing_equal(scale, controller):
+    # the scaled pool sensors on nine DOFs: x, y fix, pool noise, ξ = Jᵀ(ψ_meas) ζ̇
+    import uvms
+
+    sc = uvms.replace(load_scenario(controller), {"sensing.kind": "scaled_pool",
+                                                  "sensing.noise_scale": scale})  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = build(sc)
+    assert type(setup.sensing).__name__ == "ScaledPoolSensing"
+    assert compiled.compiled_forms(setup.controller, DirectActuation(), setup.sensing)
+    # 5 s at 1 ms: two noise blocks (4096 samples) and two loop chunks
+    a, b = _both(setup, duration=5.0, integrator="rk4")
+    assert a.success
+    _same(a, b)
+    if scale > 0:  # the controller saw noisy, quantised x, y
+        assert np.any(a.zeta_meas[:, 0] != a.zeta[:, 0])
+    else:
+        assert_close_to_scale(a.zeta_meas, a.zeta, "exact positions at scale 0")
+    assert np.all(np.isfinite(a.xi_meas))
+
+
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("pool-experiment", {}),
+     ("pool-experiment", {"actuation.thruster_time_constant": 0.05,
+                          "actuation.thruster_deadband": 0.5, "actuation.anti_windup": False}),
+     ("thruster-failure", {})],
+)  # fmt: skip
+def test_bounded_lsq_allocator_equal(name, changes):
+    import uvms
+    from uvms.actuation.thrusters import BoundedLSQAllocator
+
     setup = build(
-        uvms.replace(load_scenario("pool-experiment"), {"actuation.allocator": "bounded_lsq"})
+        uvms.replace(load_scenario(name), {"actuation.allocator": "bounded_lsq", **changes})
     )
-    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing) is None
-    assert run_setup(setup, duration=0.05).success
+    assert isinstance(setup.actuation.allocator, BoundedLSQAllocator)
+    assert compiled.compiled_forms(setup.controller, setup.actuation, setup.sensing)
+    kw = {"duration": 0.9}
+    if name == "thruster-failure":  # run until just past the failure
+        kw["duration"] = setup.actuation._t_fail + 0.3
+    a, b = _both(setup, **kw)
+    assert a.success
+    _same(a, b)
+    _channelsassert_close_to_scale(a, b)
+    if name == "thruster-failure":
+        assert np.any(a.channels["thrust"][-1] == 0.0)
 
 
-@pytest.mark.parametrize("name", ["paper-sim", "pool-experiment"])
-def test_auto_picks_the_compiled_loop(name, monkeypatch):
-    setup = build(load_scenario(name))
+@pytest.mark.parametrize(
+    ("name", "changes"),
+    [("paper-sim", {}), ("pool-experiment", {}), ("tuned-ctc", {}), ("tuned-smc", {}),
+     ("pool-experiment", {"sensing.depth_rate_hz": 10.0}),
+     ("tuned-tdc", {"sensing.kind": "scaled_pool"})],
+)  # fmt: skip
+def test_auto_picks_the_compiled_loop(name, changes, monkeypatch):
+    import uvms
+
+    setup = build(uvms.replace(load_scenario(name), changes))
     calls = []
     real = compiled.run_steps
 

@@ -30,8 +30,13 @@ CTRL_DTDE = 1
 CTRL_TDC = 2
 CTRL_TDE = 3
 CTRL_PID = 4
+CTRL_CTC = 5
+CTRL_SMC = 6
 SENS_PERFECT = 0
 SENS_POOL = 1
+#: the scaled pool sensors on all nine DOFs (:mod:`uvms.sensing.scaled`): the pool
+#: kernel on nine channels, then ξ = Jᵀ(ψ_meas) ζ̇
+SENS_SCALED = 2
 ACT_DIRECT = 0
 ACT_POOL = 1
 #: run_steps status: the pool sensors need their next noise block (drawn in Python)
@@ -94,6 +99,10 @@ TDE_LAYOUT = LawLayout(CTRL_TDE, ("Mbar", "K_P", "K_D", "alpha"), ("xi_prev", "a
 #: kaw = T/T_t (tracking anti-windup), integral_limit = bound on the integral
 PID_LAYOUT = LawLayout(CTRL_PID, ("K_p", "K_i", "K_d", "kaw", "integral_limit"),
                        ("integral", "tau_c"))  # fmt: skip
+#: the model-based laws also read their own plant model (:attr:`ControllerArgs.model_ints`);
+#: inv_gain = 1 / input_gain (per unit command, e.g. V per N·m of a voltage-driven joint)
+CTC_LAYOUT = LawLayout(CTRL_CTC, ("K_P", "K_D", "inv_gain"))
+SMC_LAYOUT = LawLayout(CTRL_SMC, ("Lambda", "K", "rho", "c", "inv_gain"))
 
 # slot numbers as module constants: numba freezes them into the compiled loop
 DTDE_MBAR_PRIME, DTDE_K_P, DTDE_K_D = (DTDE_LAYOUT.slot(k) for k in DTDE_LAYOUT.params)
@@ -103,6 +112,8 @@ TDE_MBAR, TDE_K_P, TDE_K_D, TDE_ALPHA = (TDE_LAYOUT.slot(k) for k in TDE_LAYOUT.
 TDE_XI_PREV, TDE_A_HAT = (TDE_LAYOUT.state_slot(k) for k in TDE_LAYOUT.state)
 PID_K_P, PID_K_I, PID_K_D, PID_KAW, PID_ILIM = (PID_LAYOUT.slot(k) for k in PID_LAYOUT.params)
 PID_INTEGRAL, PID_TAU_C = (PID_LAYOUT.state_slot(k) for k in PID_LAYOUT.state)
+CTC_K_P, CTC_K_D, CTC_INV_GAIN = (CTC_LAYOUT.slot(k) for k in CTC_LAYOUT.params)
+SMC_LAMBDA, SMC_K, SMC_RHO, SMC_C, SMC_INV_GAIN = (SMC_LAYOUT.slot(k) for k in SMC_LAYOUT.params)
 
 
 @nb.njit(cache=True)
@@ -141,12 +152,15 @@ def plain_form(code: int) -> Form:
 class PoolSensingArrays(NamedTuple):
     """What :func:`uvms.sensing.pool.pool_measure` works on (shared with the stage's state).
 
-    ``si`` = [started, any_gap, block_start, dropouts, has_drop]; ``block`` the noise
-    block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
+    ``si`` = [started, any_gap, block_start, dropouts, has_drop, any_hold, numpy_round]
+    (``numpy_round``: a reading that rounds to zero keeps its sign, −0.0, as ``np.round``
+    gives it; the pool stage's own fast path gives +0.0); ``block`` the
+    noise block (rows from sample ``block_start``); ``res``/``inv_res`` the quantisation steps;
     ``idx`` the measured channels whose velocity is estimated; ``measured`` (9,) 0/1;
     ``last_valid``, ``prev``, ``v``, ``gap`` the held readings and filter state;
     ``a``, ``b`` the filter coefficients; ``drop`` (N, len(idx)) the dropout mask;
-    ``xm`` the measured ξ (out).
+    ``xm`` the measured ξ (out); ``hold`` (9,) samples between fresh readings and ``held``
+    (9,) the readings held (a sensor slower than the loop, e.g. a 10 Hz depth sensor).
     """
 
     si: np.ndarray
@@ -163,12 +177,44 @@ class PoolSensingArrays(NamedTuple):
     gap: np.ndarray
     drop: np.ndarray
     xm: np.ndarray
+    hold: np.ndarray
+    held: np.ndarray
+
+
+class LSQArrays(NamedTuple):
+    """A bounded-LSQ allocator's reduced problem and its B.
+
+    From :class:`~uvms.actuation.thrusters.BoundedLSQAllocator`: ``_A``, ``weights``,
+    ``_P``, ``_eps``, ``_glo``, ``_ghi`` (N), ``_group``, the tolerance ``tol[0]`` and
+    iteration cap ``maxit[0]``; empty for the pseudo-inverse allocator.
+    """
+
+    B: np.ndarray
+    A: np.ndarray
+    w: np.ndarray
+    P: np.ndarray
+    eps: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    group: np.ndarray
+    tol: np.ndarray
+    maxit: np.ndarray
+
+
+def empty_lsq() -> LSQArrays:
+    """Placeholder LSQ arrays (same types) for the pseudo-inverse allocator."""
+    f0 = np.zeros(0)
+    m0 = np.zeros((0, 0))
+    return LSQArrays(m0, m0, f0, m0, f0, f0, f0, np.zeros(0, dtype=np.int64), np.zeros(1),
+                     np.zeros(1, dtype=np.int64))  # fmt: skip
 
 
 class PoolActuationArrays(NamedTuple):
     """What :func:`uvms.actuation.pool._apply_pinv` works on (shared with the stage's state).
 
-    ``ai`` = [use_filter, anti_windup, failed_now] (:data:`ACT_I_FILTER`, ...); ``af`` =
+    ``ai`` = [use_filter, anti_windup, failed_now, lsq] (:data:`ACT_I_FILTER`, ...; ``lsq``:
+    the bounded-LSQ allocator, ``lsq``/``failed_lsq`` its problem before and after the
+    failure, instead of the pseudo-inverse); ``af`` =
     [deadband N, lag, t_fail s] (:data:`ACT_F_DEADBAND`, ...); the allocator's pseudo-inverse,
     B and thrust bounds (N) before and after the failure; ``thrust`` (n_thr,) N; ``k_v``
     N·m per V and ``v_lim`` V of the joint drives.
@@ -190,28 +236,30 @@ class PoolActuationArrays(NamedTuple):
     thrust: np.ndarray
     k_v: np.ndarray
     v_lim: np.ndarray
+    lsq: LSQArrays
+    failed_lsq: LSQArrays
 
 
-ACT_I_FILTER, ACT_I_ANTI_WINDUP, ACT_I_FAILED = 0, 1, 2
+ACT_I_FILTER, ACT_I_ANTI_WINDUP, ACT_I_FAILED, ACT_I_LSQ = 0, 1, 2, 3
 ACT_F_DEADBAND, ACT_F_LAG, ACT_F_T_FAIL = 0, 1, 2
 
 
 def perfect_arrays(n: int) -> PoolSensingArrays:
     """Placeholder sensing arrays (same types as the pool's) for SENS_PERFECT."""
-    z_i = np.zeros(5, dtype=np.int64)
+    z_i = np.zeros(7, dtype=np.int64)
     f0 = np.zeros(0)
     i0 = np.zeros(0, dtype=np.int64)
     return PoolSensingArrays(z_i, np.zeros((0, 9)), f0, f0, i0, i0, f0, f0, f0, f0, f0, f0,
-                             np.zeros((0, 0), dtype=np.bool_), np.zeros(n))  # fmt: skip
+                             np.zeros((0, 0), dtype=np.bool_), np.zeros(n), i0, f0)  # fmt: skip
 
 
 def direct_arrays() -> PoolActuationArrays:
     """Placeholder actuation arrays (same types as the pool's) for ACT_DIRECT."""
     f0 = np.zeros(0)
     m0 = np.zeros((0, 4))
-    return PoolActuationArrays(np.zeros(3, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0,
+    return PoolActuationArrays(np.zeros(4, dtype=np.int64), np.array([0.0, 0.0, np.inf]), f0, f0,
                                f0, m0, m0.T.copy(), f0, f0, m0, m0.T.copy(), f0, f0, f0, f0,
-                               f0)  # fmt: skip
+                               f0, empty_lsq(), empty_lsq())  # fmt: skip
 
 
 class PlantArgs(NamedTuple):
@@ -263,12 +311,27 @@ class LogArrays(NamedTuple):
 
 
 class ControllerArgs(NamedTuple):
-    """A controller's form and its state array."""
+    """A controller's form, its state array and the plant model it evaluates.
+
+    ``model_ints``, ``model_floats``: the packed model (``UVMS.packed``) of a
+    model-based law (CTC, SMC: the plant with its model-error factors, from the
+    controller's ``compiled_model()``); the true plant's for every other law,
+    which does not read them (same array types: one compiled loop).
+    """
 
     code: int
     ints: np.ndarray
     floats: np.ndarray
     state: np.ndarray
+    model_ints: np.ndarray
+    model_floats: np.ndarray
+
+
+def controller_model(controller, plant) -> tuple[np.ndarray, np.ndarray]:
+    """The packed model the compiled loop gives ``controller``: its ``compiled_model()``
+    if it has one (a model-based law), else the plant's (unread)."""
+    get = getattr(controller, "compiled_model", None)
+    return get() if callable(get) else plant.packed
 
 
 class SensingArgs(NamedTuple):

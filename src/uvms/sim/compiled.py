@@ -23,14 +23,22 @@ read by name here (``law_vector(floats, n, DTDE_K_P)``):
   ξ(k−1), â(k−1).
 * ``CTRL_PID`` — :func:`uvms.control.pid.pid_law`: K_p, K_i, K_d, T/T_t,
   I limit; state I(k−1), τ_c(k−1).
+* ``CTRL_CTC`` — :func:`uvms.control.ctc.ctc_law`: K_P, K_D, 1/input_gain; no
+  state; M̂(ζ) and f̂(ζ, ξ) from the controller's own model
+  (``ControllerArgs.model_ints``/``model_floats``, its ``compiled_model()``).
+* ``CTRL_SMC`` — :func:`uvms.control.smc.smc_law`: Λ, K, ρ, c, 1/input_gain; no
+  state; the same model arguments.
 
 Sensing: ``SENS_PERFECT`` (the true state) or ``SENS_POOL``
 (:func:`uvms.sensing.pool.pool_measure`: noisy, quantised z, ψ, q with
-dropouts and filtered-difference velocities; the noise blocks are still drawn
-by the stage's generator in Python). Actuation: ``ACT_DIRECT`` (the plant
+dropouts, held readings and filtered-difference velocities; the noise blocks are
+still drawn by the stage's generator in Python) or ``SENS_SCALED`` (the scaled
+pool sensors on nine DOFs, :mod:`uvms.sensing.scaled`: the same kernel on nine
+channels, then ξ = Jᵀ(ψ_meas) ζ̇). Actuation: ``ACT_DIRECT`` (the plant
 receives the command; it is also τ(k−1)) or ``ACT_POOL`` (Section III.D:
 filter, sign compensator, pseudo-inverse allocation with a thruster failure
-switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`).
+switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`, or
+with the bounded-LSQ allocator :func:`uvms.actuation.pool._apply_lsq`).
 A stage with a compiled form provides ``compiled_arrays(state)`` (the named
 arrays the compiled step works on, :class:`~uvms.framework.forms.PoolSensingArrays`
 or :class:`~uvms.framework.forms.PoolActuationArrays`, sharing the state ``reset`` gave) and
@@ -46,9 +54,11 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ..actuation.pool import _apply_pinv
+from ..actuation.pool import _apply_lsq, _apply_pinv
+from ..control.ctc import ctc_law
 from ..control.dtde import dtde_law
 from ..control.pid import pid_law
+from ..control.smc import smc_law
 from ..control.tdc import tdc_law
 from ..control.tde import tde_law
 
@@ -61,9 +71,15 @@ from ..framework.forms import (  # noqa: F401
     ACT_I_ANTI_WINDUP,
     ACT_I_FAILED,
     ACT_I_FILTER,
+    ACT_I_LSQ,
     ACT_POOL,
+    CTC_INV_GAIN,
+    CTC_K_D,
+    CTC_K_P,
+    CTRL_CTC,
     CTRL_DTDE,
     CTRL_PID,
+    CTRL_SMC,
     CTRL_TDC,
     CTRL_TDE,
     DTDE_K_D,
@@ -83,6 +99,12 @@ from ..framework.forms import (  # noqa: F401
     RUNAWAY,
     SENS_PERFECT,
     SENS_POOL,
+    SENS_SCALED,
+    SMC_C,
+    SMC_INV_GAIN,
+    SMC_K,
+    SMC_LAMBDA,
+    SMC_RHO,
     TDC_K_D,
     TDC_K_P,
     TDC_MBAR,
@@ -104,6 +126,7 @@ from ..framework.forms import (  # noqa: F401
     PoolSensingArrays,
     SensingArgs,
     compiled_forms,
+    controller_model,
     direct_arrays,
     dtde_form,
     law_form,
@@ -115,6 +138,7 @@ from ..framework.forms import (  # noqa: F401
 )
 from ..model import kernels
 from ..sensing.pool import pool_measure
+from ..sensing.scaled import body_velocity_from_rates
 
 
 @nb.njit(cache=True)
@@ -152,7 +176,7 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     af = aa.af
     w = kernels.make_work(n, plant.ints[2])
     ccode = ctrl.code
-    if ccode < CTRL_DTDE or ccode > CTRL_PID:
+    if ccode < CTRL_DTDE or ccode > CTRL_SMC:
         return k0, -1
     vt = ctrl.ints[0]
     pred = ctrl.ints[1]
@@ -181,6 +205,15 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
     p_ilim = law_vector(cf, n, PID_ILIM)
     p_integral = state_vector(cs, n, PID_INTEGRAL)
     p_tau_c = state_vector(cs, n, PID_TAU_C)
+    m_kp = law_vector(cf, n, CTC_K_P)
+    m_kd = law_vector(cf, n, CTC_K_D)
+    m_inv_gain = law_vector(cf, n, CTC_INV_GAIN)
+    s_lam = law_vector(cf, n, SMC_LAMBDA)
+    s_k = law_vector(cf, n, SMC_K)
+    s_rho = law_vector(cf, n, SMC_RHO)
+    s_c = law_vector(cf, n, SMC_C)
+    s_inv_gain = law_vector(cf, n, SMC_INV_GAIN)
+    model = (ctrl.model_ints, ctrl.model_floats)
     every = log.every
     for k in range(k0, k1):
         j = k - chunk.c0
@@ -191,12 +224,15 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         if logged:
             log.zeta[r, :] = zeta
             log.xi[r, :] = xi
-        if sens.code == SENS_POOL:
+        if sens.code == SENS_POOL or sens.code == SENS_SCALED:
             if not pool_measure(
                 k, zeta, sa.si, sa.block, sa.res, sa.inv_res, sa.idx, sa.measured,
-                sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm,
+                sa.last_valid, sa.prev, sa.v, sa.a, sa.b, sa.gap, sa.drop, zm, xm, sa.hold,
+                sa.held,
             ):  # fmt: skip
                 return k, NEED_REFILL
+            if sens.code == SENS_SCALED:
+                body_velocity_from_rates(zm, xm)
             zs = zm
             xs = xm
         else:  # SENS_PERFECT: the controller sees the true state
@@ -210,13 +246,22 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
         elif ccode == CTRL_TDE:
             tde_law(vt, e_mbar, e_kp, e_kd, e_alpha, T, controlled, zs, xs, rk, tau_fb,
                     e_xi_prev, e_a_hat, tau)  # fmt: skip
-        else:
+        elif ccode == CTRL_PID:
             pid_law(vt, p_kp, p_ki, p_kd, p_kaw, p_ilim, T, controlled, zs, xs, rk, tau_fb,
                     p_integral, p_tau_c, tau)  # fmt: skip
+        elif ccode == CTRL_CTC:
+            ctc_law(vt, model, m_kp, m_kd, controlled, m_inv_gain, zs, xs, rk, tau)
+        else:
+            smc_law(vt, model, s_lam, s_k, s_rho, s_c, controlled, s_inv_gain, zs, xs, rk, tau)
         if act.code == ACT_POOL:
             if ai[ACT_I_FAILED] == 0 and chunk.t_grid[k] >= af[ACT_F_T_FAIL]:
                 ai[ACT_I_FAILED] = 1  # the failed thruster is stuck at zero from now on
-            if ai[ACT_I_FAILED] == 0:
+            if ai[ACT_I_LSQ] != 0:  # the bounded-LSQ allocator
+                _apply_lsq(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0,
+                           aa.lsq if ai[ACT_I_FAILED] == 0 else aa.failed_lsq, af[ACT_F_DEADBAND],
+                           af[ACT_F_LAG], aa.thrust, aa.k_v, aa.v_lim, ai[ACT_I_ANTI_WINDUP] != 0,
+                           tau_app, fbk, f_out, volts, deficit)  # fmt: skip
+            elif ai[ACT_I_FAILED] == 0:
                 _apply_pinv(tau, aa.K_w, aa.filt_a, aa.filt_y, ai[ACT_I_FILTER] != 0, aa.B_pinv,
                             aa.B, aa.lo, aa.hi, af[ACT_F_DEADBAND], af[ACT_F_LAG], aa.thrust,
                             aa.k_v, aa.v_lim, ai[ACT_I_ANTI_WINDUP] != 0, tau_app, fbk, f_out,
