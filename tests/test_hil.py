@@ -222,9 +222,11 @@ def test_sigint_plant_ends_both_interrupted(tmp_path):
     rc_p, out_p = plant.finish()
     rc_c, out_c = ctrl.finish()
     assert rc_p == 130 and rc_c == 130, out_p + out_c
-    for d in ("ctrl", "plant"):
+    # the controller printed its step 100, so it logged 100 rows; the plant had sent the
+    # 100th measurement, whose row it logs with the next command: at least 99 rows
+    for d, rows in (("ctrl", 100), ("plant", 99)):
         assert _status(tmp_path / d)["status"] == "interrupted"
-        assert len(_npz(tmp_path / d)["t"]) >= 100
+        assert len(_npz(tmp_path / d)["t"]) >= rows
 
 
 def _run(*args):

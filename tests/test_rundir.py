@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -217,6 +218,13 @@ def test_second_ctrl_c_while_saving_keeps_the_partial_trajectory(tmp_path, monke
         return real(setup, result)
 
     monkeypatch.setattr(run_mod, "trajectory_arrays", arrays_then_ctrl_c)
+    real_savez = run_mod.atomic_savez
+
+    def slow_savez(*args, **kwargs):  # a loaded machine: the writer thread finishes last
+        time.sleep(0.5)
+        return real_savez(*args, **kwargs)
+
+    monkeypatch.setattr(run_mod, "atomic_savez", slow_savez)
     calls = []
 
     def progress(k, n):

@@ -351,20 +351,24 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
     # (0.36 s CPU for paper-sim's 11 MB of arrays, in proportion for longer logs) runs in a
     # thread beside the Parquet file, metrics and figures: zlib releases the GIL. Level 1:
     # 1-2 % larger files than level 6 (paper-sim 7.30 vs 7.24 MB, pool 83 vs 82 MB), 3/4 the time.
-    with deferred_sigint():
-        arrays = trajectory_arrays(setup, result)
-        meta = trajectory_meta(setup, result)
-        arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
-        npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
+    # A Ctrl-C held off by the first block is raised as it closes, so that block sits
+    # inside the try: the writer is always waited for before anyone lists the files.
+    npz = None
     try:
+        with deferred_sigint():
+            arrays = trajectory_arrays(setup, result)
+            meta = trajectory_meta(setup, result)
+            arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
+            npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
         write_parquet(out / "trajectory.parquet", arrays, meta)
         metrics = _metrics(setup, result, warn_msgs)
         atomic_write_json(out / "metrics.json", metrics)
         if figures and result.rows > 1:
             _figures(setup, result, out, scenario.analysis.steady_from)
     finally:
-        with deferred_sigint():  # whatever ended the block, the trajectory file is whole
-            npz.wait()
+        if npz is not None:
+            with deferred_sigint():  # whatever ended the block, the trajectory file is whole
+                npz.wait()
     if result.info.get("interrupted"):
         status = "interrupted"
     else:
