@@ -1,5 +1,6 @@
 """simulate_batch: parallel runs of one plant equal the same runs done one at a time."""
 
+import numba as nb
 import numpy as np
 import pytest
 from _helpers import LOOP_FIELDS, assert_close_to_scale
@@ -10,6 +11,12 @@ from uvms.scenarios.loader import build, load_scenario
 from uvms.sim.batch import BatchRun, simulate_batch
 from uvms.sim.disturbances import SineDisturbance
 from uvms.sim.simulator import simulate
+
+
+def _threads(n):
+    """n threads, or as many as numba has (``taskset -c 0`` leaves it one)."""
+    return None if n is None else min(n, nb.config.NUMBA_NUM_THREADS)
+
 
 FIELDS = LOOP_FIELDS
 
@@ -39,7 +46,8 @@ def _runs(paper):
 def test_batch_equals_single_runs(paper, integrator, substeps, every, threads):
     runs = _runs(paper)
     kw = dict(duration=0.6, integrator=integrator, substeps=substeps, log_every=every)
-    batch = simulate_batch(paper.plant, runs, threads=threads, **kw, divergence_limit=50.0)
+    batch = simulate_batch(paper.plant, runs, threads=_threads(threads), **kw,
+                           divergence_limit=50.0)  # fmt: skip
     assert len(batch) == len(runs)
     assert not batch[-1].success and "runaway" in batch[-1].message
     assert sum(b.success for b in batch) == len(runs) - 1
@@ -78,7 +86,8 @@ def test_batch_of_ctc_with_own_models_equals_single_runs():
     models = [model_with_error(setup.plant, added_mass=f, damping=2 - f) for f in (1, 1.3, 0.7)]
     ctcs = [CTC(c.T, m, c.K_P, c.K_D, n=9) for m in models]
     runs = [BatchRun(x, setup.reference, xi0=np.full(9, 0.02)) for x in ctcs]
-    batch = simulate_batch(setup.plant, runs, duration=0.5, integrator="rk4", threads=2)
+    batch = simulate_batch(setup.plant, runs, duration=0.5, integrator="rk4",
+                           threads=_threads(2))  # fmt: skip
     finals = []
     for run, b in zip(runs, batch, strict=True):
         a = simulate(setup.plant, run.controller, run.reference, xi0=run.xi0, duration=0.5,
