@@ -52,11 +52,9 @@ from .thrusters import (
 
 
 @nb.njit(cache=True)
-def _apply_pinv(
-    tau_cmd, K_w, filt_a, filt_y, use_filter, P, B, lo, hi, deadband, lag, thrust, kv, vlim,
-    anti_windup, tau_app, fb, f_out, volts, deficit,
-):  # fmt: skip
-    """Compiled twin of :meth:`PoolActuation.apply` for the pseudo-inverse allocator."""
+def _shape_command(tau_cmd, K_w, filt_a, filt_y, use_filter):
+    """III.D: first-order filter (state ``filt_y``) and sign compensator K_w sgn(x).
+    Returns (x filtered, cmd = x + comp, comp), shape (9,) each."""
     x = np.empty(9)
     cmd = np.empty(9)
     comp = np.empty(9)
@@ -69,12 +67,19 @@ def _apply_pinv(
         sg = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
         comp[i] = K_w[i] * sg
         cmd[i] = xi + comp[i]
-    n_thr = P.shape[0]
+    return x, cmd, comp
+
+
+@nb.njit(cache=True)
+def _thrusters_and_joints(
+    f_cmd, B, x, cmd, comp, deadband, lag, thrust, kv, vlim, anti_windup,
+    tau_app, fb, f_out, volts, deficit,
+):  # fmt: skip
+    """Allocated thrusts f_cmd (N) through deadband and lag to the applied wrench B f;
+    joint volts clipped to ±vlim; the anti-windup feedback."""
+    n_thr = f_cmd.shape[0]
     for j in range(n_thr):
-        s = 0.0
-        for c in range(4):
-            s += P[j, c] * cmd[c]
-        s = min(max(s, lo[j]), hi[j])
+        s = f_cmd[j]
         if deadband > 0.0 and abs(s) < deadband:
             s = 0.0
         if lag > 0.0:
@@ -96,47 +101,35 @@ def _apply_pinv(
 
 
 @nb.njit(cache=True)
+def _apply_pinv(
+    tau_cmd, K_w, filt_a, filt_y, use_filter, P, B, lo, hi, deadband, lag, thrust, kv, vlim,
+    anti_windup, tau_app, fb, f_out, volts, deficit,
+):  # fmt: skip
+    """Compiled twin of :meth:`PoolActuation.apply` for the pseudo-inverse allocator."""
+    x, cmd, comp = _shape_command(tau_cmd, K_w, filt_a, filt_y, use_filter)
+    n_thr = P.shape[0]
+    f_cmd = np.empty(n_thr)
+    for j in range(n_thr):
+        s = 0.0
+        for c in range(4):
+            s += P[j, c] * cmd[c]
+        f_cmd[j] = min(max(s, lo[j]), hi[j])
+    _thrusters_and_joints(f_cmd, B, x, cmd, comp, deadband, lag, thrust, kv, vlim, anti_windup,
+                          tau_app, fb, f_out, volts, deficit)  # fmt: skip
+
+
+@nb.njit(cache=True)
 def _apply_lsq(
     tau_cmd, K_w, filt_a, filt_y, use_filter, L, deadband, lag, thrust, kv, vlim, anti_windup,
     tau_app, fb, f_out, volts, deficit,
 ):  # fmt: skip
     """Compiled twin of :meth:`PoolActuation.apply_reference` for the bounded-LSQ allocator
     (``L``: :class:`~uvms.framework.forms.LSQArrays`)."""
-    x = np.empty(9)
-    cmd = np.empty(9)
-    comp = np.empty(9)
-    for i in range(9):
-        xi = tau_cmd[i]
-        if use_filter:
-            filt_y[i] = filt_a[i] * filt_y[i] + (1.0 - filt_a[i]) * xi
-            xi = filt_y[i]
-        x[i] = xi
-        sg = 1.0 if xi > 0.0 else (-1.0 if xi < 0.0 else 0.0)
-        comp[i] = K_w[i] * sg
-        cmd[i] = xi + comp[i]
+    x, cmd, comp = _shape_command(tau_cmd, K_w, filt_a, filt_y, use_filter)
     f_cmd, _ = _bounded_lsq_one(cmd[:4], L.B, L.A, L.w, L.P, L.eps, L.lo, L.hi, L.group,
                                 L.tol[0], L.maxit[0])  # fmt: skip
-    n_thr = f_cmd.shape[0]
-    for j in range(n_thr):
-        s = f_cmd[j]
-        if deadband > 0.0 and abs(s) < deadband:
-            s = 0.0
-        if lag > 0.0:
-            thrust[j] = lag * thrust[j] + (1.0 - lag) * s
-            s = thrust[j]
-        f_out[j] = s
-    for c in range(4):
-        w = 0.0
-        for j in range(n_thr):
-            w += L.B[c, j] * f_out[j]
-        tau_app[c] = w
-        deficit[c] = cmd[c] - w
-        fb[c] = w - comp[c] if anti_windup else x[c]
-    for j in range(5):
-        v = min(max(cmd[4 + j], -vlim[j]), vlim[j])
-        volts[j] = v
-        tau_app[4 + j] = kv[j] * v
-        fb[4 + j] = v - comp[4 + j] if anti_windup else x[4 + j]
+    _thrusters_and_joints(f_cmd, L.B, x, cmd, comp, deadband, lag, thrust, kv, vlim,
+                          anti_windup, tau_app, fb, f_out, volts, deficit)  # fmt: skip
 
 
 def _lsq_arrays(al) -> LSQArrays:
