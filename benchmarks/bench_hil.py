@@ -8,7 +8,10 @@ Prints, for one machine at one load:
   10 kHz for 10 s (paper-sim with ``controller.T = 1e-4``, the paper's rate)
   against a ``--realtime`` plant: missed deadlines, stale measurements,
   p50/p99/max period jitter, p99 round trip (command sent -> next measurement
-  received), p50/p99 compute, and the plant's late commands.
+  received), p50/p99 compute, and the plant's late commands;
+* the machine's floor: the controller's wait alone at 1 kHz for as long as the
+  1 kHz run (:func:`uvms.hil.wakeup_lateness`: same CPU, SCHED_FIFO, no work, no
+  peer). Deadlines this misses, no HIL loop on this machine can meet.
 
 The controller runs with ``--cpu`` (default 1) and ``--realtime`` (SCHED_FIFO
 where permitted), the plant with ``--cpu`` (default 0) and ``--fifo``. The machine's
@@ -77,6 +80,29 @@ def _pair(tmp: Path, tag: str, sets: list[str], mode: str, cpu_ctrl: int, cpu_pl
     return mc, mp, ctrl
 
 
+_FLOOR = """
+import json, sys
+import numpy as np
+from uvms.hil import wakeup_lateness
+T, secs, cpu = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+late = wakeup_lateness(T, secs, cpu=None if cpu < 0 else cpu, realtime=True,
+                       say=lambda m: print(m, file=sys.stderr))
+big = np.nonzero(late > T / 2)[0]
+print(json.dumps({"steps": int(late.size), "missed": int(big.size),
+                  "p50": float(np.median(late)), "p99": float(np.percentile(late, 99)),
+                  "max": float(late.max()), "first_missed": big[:20].tolist()}))
+"""
+
+
+def _floor(T: float, seconds: float, cpu: int) -> dict:
+    """The wait alone (no work, no peer) at T on the controller's CPU and priority."""
+    out = subprocess.run(
+        [sys.executable, "-c", _FLOOR, str(T), str(seconds), str(cpu)],
+        capture_output=True, text=True, env=_env(), check=True,
+    )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def _loadavg() -> str:
     try:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
@@ -107,6 +133,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rt10k-seconds", type=float, default=10.0)
     ap.add_argument("--cpu", type=int, default=1, help="controller CPU (-1: no pinning)")
     ap.add_argument("--plant-cpu", type=int, default=0, help="plant CPU (-1: no pinning)")
+    ap.add_argument(
+        "--no-floor",
+        dest="floor",
+        action="store_false",
+        help="skip the machine's own wake-up floor (the wait alone for --rt-seconds)",
+    )
     args = ap.parse_args(argv)
     print(f"machine: {_cpu()}")
     print(f"python {sys.version.split()[0]}; load average before: {_loadavg()}")
@@ -144,6 +176,7 @@ def main(argv=None) -> int:
             mc, mp, _ = _pair(tmp, label.replace(" ", ""), sets, "realtime", args.cpu,
                               args.plant_cpu)  # fmt: skip
             rows.append((label, mc["hil"], mp["hil"], mc["success"], mc["message"]))
+    floor = _floor(1e-3, args.rt_seconds, args.cpu) if args.floor else None
     print(f"load average after: {_loadavg()}")
     print()
     print(
@@ -164,6 +197,16 @@ def main(argv=None) -> int:
         )
         if not ok:
             print(f"  ({label} did not complete: {msg})")
+    if floor is not None:
+        n = max(floor["steps"], 1)
+        print(
+            f"| 1 kHz floor: the wait alone, no work, no peer (`uvms.hil.wakeup_lateness`) | "
+            f"{floor['steps']:,} | {floor['missed']} ({100 * floor['missed'] / n:.3g} %) | – | – "
+            f"| lateness {floor['p50'] * 1e6:.1f} / {floor['p99'] * 1e6:.1f} / "
+            f"{floor['max'] * 1e6:.1f} | – | – | True |"
+        )
+        if floor["missed"]:
+            print(f"  (floor: first missed steps {floor['first_missed']})")
     return 0
 
 

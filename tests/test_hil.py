@@ -353,3 +353,16 @@ def test_sched_fifo_refused_says_so_and_carries_on(monkeypatch):
     assert "SCHED_FIFO not permitted" in said[0] and "normal priority" in said[0]
     with pytest.raises(ConfigError, match="--cpu 99"):
         common.pin_and_prioritise(99, False, said.append)
+
+
+def test_wakeup_lateness_never_early_and_rejects_bad_periods():
+    """The floor measurement waits with the runtime's own wait: it never returns before
+    a release (lateness ≥ 0 at every step), and a non-positive T or duration is refused."""
+    from uvms.hil import wakeup_lateness
+
+    late = wakeup_lateness(2e-3, 0.05, say=lambda m: None)
+    assert late.shape == (25,)
+    assert np.all(np.isfinite(late)) and late.min() >= 0.0
+    for T, secs in ((0.0, 1.0), (1e-3, -1.0)):
+        with pytest.raises(ValueError, match="must both be > 0"):
+            wakeup_lateness(T, secs)

@@ -6,7 +6,9 @@
   (lock-step or wall-clock paced);
 * :mod:`uvms.hil.protocol` is the wire format (``docs/hil.md``);
   :class:`UdpTransport` carries it over UDP, and any object with ``send(bytes)`` /
-  ``recv(timeout)`` (a serial line, a vendor SDK) can replace it.
+  ``recv(timeout)`` (a serial line, a vendor SDK) can replace it;
+* :func:`wakeup_lateness` measures the machine's own floor: how late the
+  controller's wait wakes with no work and no peer.
 
 Example (two processes, or two threads)::
 
@@ -19,7 +21,7 @@ Example (two processes, or two threads)::
 from .common import HilError, Plan
 from .plant import PlantServer
 from .record import HilRun, write_run_dir
-from .runtime import ControllerRuntime
+from .runtime import ControllerRuntime, wakeup_lateness
 from .transport import Transport, UdpTransport
 
 __all__ = [
@@ -30,5 +32,6 @@ __all__ = [
     "PlantServer",
     "Transport",
     "UdpTransport",
+    "wakeup_lateness",
     "write_run_dir",
 ]

@@ -36,6 +36,65 @@ from .record import HilRun, StepLog, percentiles
 from .transport import Transport
 
 
+def wait_until(release: float, spin: float, pump: Callable[[float], object]) -> None:
+    """Return at the monotonic time ``release`` (s): ``pump(wait)`` (receive, waiting up to
+    ``wait`` s) until ``spin`` s before it, then spin on ``pump(0)``.
+
+    The controller's wait for each release; :func:`wakeup_lateness` times it alone.
+    """
+    while True:
+        left = release - now()
+        if left <= 0:
+            return
+        pump(left - spin if left > spin else 0.0)
+
+
+def wakeup_lateness(
+    T: float,
+    seconds: float,
+    *,
+    cpu: int | None = None,
+    realtime: bool = False,
+    spin: float = 2e-4,
+    say: Callable[[str], None] = print,
+) -> np.ndarray:
+    """How late this machine wakes the controller's wait, with no work and no peer (s).
+
+    The floor under any HIL run here: the same :func:`wait_until` on the same
+    clock, CPU and priority as :class:`ControllerRuntime`, receiving on an
+    unconnected loopback UDP socket that nothing sends to, for ``seconds`` s of
+    releases every ``T`` s. Returns wake − release per step; a step later than
+    T/2 is what the runtime counts as a missed deadline (its compute is not in
+    here). A machine whose floor misses deadlines cannot run a HIL loop at T
+    without misses, whatever the loop does.
+    """
+    import socket
+
+    from .transport import UdpTransport
+
+    if not (T > 0 and seconds > 0):
+        raise ValueError(f"T = {T!r} s and seconds = {seconds!r} must both be > 0")
+    pin_and_prioritise(cpu, realtime, say)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    tr = UdpTransport(sock, None, "floor")
+    n = max(1, int(round(seconds / T)))
+    late = np.empty(n)
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        t0 = now() + 0.01
+        for k in range(n):
+            rel = t0 + k * T
+            wait_until(rel, spin, tr.recv)
+            late[k] = now() - rel
+    finally:
+        if gc_was:
+            gc.enable()
+        tr.close()
+    return late
+
+
 class ControllerRuntime:
     """Run a built scenario's controller side against a plant.
 
@@ -192,11 +251,7 @@ class ControllerRuntime:
                             break
                 else:
                     rel = t0 + k * T
-                    while True:
-                        left = rel - now()
-                        if left <= 0:
-                            break
-                        self._pump(left - self.spin if left > self.spin else 0.0)
+                    wait_until(rel, self.spin, self._pump)
                     while self._pump(0.0):  # take everything that is there
                         pass
                 wake = now()
