@@ -96,3 +96,18 @@ def test_bad_arguments_are_named(setup):
         run_setup(setup, integrator="euler")
     with pytest.raises(ValueError, match="substeps must be an integer >= 1"):
         run_setup(setup, substeps=0)
+
+
+def test_error_wraps_the_vehicle_euler_angles_only():
+    """e = ζ_d − ζ wraps ψ on a 4-DOF vehicle and φ, θ, ψ on a 6-DOF one (the angle
+    difference 2π − 0.1 rad is an error of −0.1 rad), never a joint or a position."""
+    from uvms.sim.result import _error
+
+    big = 2 * np.pi - 0.1
+    for names in (("x", "y", "z", "psi", "q1"), ("x", "y", "z", "phi", "theta", "psi", "q1")):
+        n = len(names)
+        zd, z = np.full((1, n), big), np.zeros((1, n))
+        e = _error(zd, z, names)[0]
+        for i, name in enumerate(names):
+            want = -0.1 if name in ("phi", "theta", "psi") else big
+            assert e[i] == pytest.approx(want, abs=1e-12), name

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import sys
 
+from .options import add_run_options
+
 HELP = "be ArduSub's SITL physics (ArduPilot JSON interface, UDP)"
 DESCRIPTION = (
     "Listen for ArduPilot's JSON SITL servo packets (start ArduSub with sim_vehicle.py -v "
@@ -21,20 +23,11 @@ DESCRIPTION = (
 
 def register(hil_subparsers) -> None:
     sp = hil_subparsers.add_parser("ardusub", help=HELP, description=DESCRIPTION)
-    sp.add_argument("scenario", help="built-in name (e.g. bluerov2-alpha5-pwm) or a .toml path")
+    add_run_options(sp, default_out="runs/NAME-ardusub-TIME", quiet_help="no status lines",
+                    seed=True, scenario_help="built-in name (e.g. bluerov2-alpha5-pwm) or a "
+                    ".toml path")  # fmt: skip
     sp.add_argument("--port", type=int, default=9002, help="UDP port to listen on (default 9002)")
     sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
-    sp.add_argument("--out", metavar="DIR", help="run directory (default runs/NAME-ardusub-TIME)")
-    sp.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="override a scenario value, TOML syntax, repeatable",
-    )  # fmt: skip
-    sp.add_argument("--seed", type=int, default=None, help="the run's seed (simulation.seed)")
-    sp.add_argument(
-        "--overwrite", action="store_true",
-        help="replace the contents of a non-empty run directory given by --out",
-    )  # fmt: skip
-    sp.add_argument("--quiet", action="store_true", help="no status lines")
     sp.add_argument(
         "--max-frames", type=int, default=None, metavar="N",
         help="stop after N new frames (default: until Ctrl-C)",

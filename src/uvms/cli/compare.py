@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..errors import ConfigError
+from .options import add_run_options
 
 # Start-up time: `uvms` imports every verb module to build its parser, so the
 # machinery a verb runs is imported inside its functions.
@@ -29,7 +30,7 @@ def register(subparsers) -> None:
         help="run controllers side by side on one scenario and tabulate the results",
         description=HELP,
     )
-    sp.add_argument("scenario", help="built-in name (see `uvms list`) or path to a .toml file")
+    add_run_options(sp, default_out="runs/compare-NAME-TIME", quiet_help="no progress output")
     sp.add_argument(
         "--controllers", default="dtde,tdc,pid,ctc", metavar="LIST",
         help="comma-separated controllers (default dtde,tdc,pid,ctc)",
@@ -51,13 +52,6 @@ def register(subparsers) -> None:
         help="with --noise: velocity-estimate cutoffs, 1, 2 (vehicle,joints) or 9 numbers "
         "(default 1 Hz vehicle, 5 Hz joints: the pool sensor module's)",
     )  # fmt: skip
-    sp.add_argument(
-        "--out", metavar="DIR", help="output directory (default runs/compare-NAME-TIME)"
-    )
-    sp.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="override a scenario value, TOML syntax, repeatable",
-    )  # fmt: skip
     g = sp.add_mutually_exclusive_group()
     g.add_argument(
         "--workers", type=int, metavar="N",
@@ -68,10 +62,6 @@ def register(subparsers) -> None:
         "--scheduler", metavar="ADDRESS", help="run them on an existing Dask cluster instead"
     )
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    sp.add_argument("--quiet", action="store_true", help="no progress output")
-    sp.add_argument(
-        "--overwrite", action="store_true", help="replace the contents of a non-empty --out"
-    )
     sp.set_defaults(func=cmd_compare)
 
 

@@ -7,6 +7,7 @@ import argparse
 import sys
 
 from . import ardusub
+from .options import add_run_options
 
 HELP = "hardware-in-the-loop: a controller or a plant server over UDP, or ArduSub's SITL physics"
 
@@ -30,23 +31,8 @@ EPILOG = """examples:
 
 
 def _common(sp) -> None:
-    sp.add_argument("scenario", help="built-in name (see `uvms list`) or path to a .toml file")
-    sp.add_argument("--out", metavar="DIR", help="run directory (default runs/NAME-hil-...)")
-    sp.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a value, TOML syntax, repeatable: --set simulation.duration=2",
-    )
-    sp.add_argument("--seed", type=int, help="the run's seed (as --set simulation.seed=N)")
-    sp.add_argument("--strict", action="store_true", help="make Eq. (22) violations errors")
-    sp.add_argument("--quiet", action="store_true", help="only the final summary")
-    sp.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace the contents of a non-empty run directory given by --out",
-    )
+    add_run_options(sp, default_out="runs/NAME-hil-...", quiet_help="only the final summary",
+                    seed=True, strict=True)  # fmt: skip
     sp.add_argument(
         "--timeout",
         type=float,

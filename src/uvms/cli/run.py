@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from .console import Progress, notify, tracking_table
+from .options import add_run_options
 
 # Start-up time: `uvms` imports every verb module to build its parser, so the
 # machinery a verb runs is imported inside its functions.
@@ -23,19 +24,8 @@ DESCRIPTION = (
 
 def register(subparsers) -> None:
     sp = subparsers.add_parser("run", help=HELP, description=DESCRIPTION)
-    sp.add_argument("scenario", help="built-in name (see `uvms list`) or path to a .toml file")
-    sp.add_argument("--out", metavar="DIR", help="output directory (default runs/NAME-TIMESTAMP)")
-    sp.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="override a value, TOML syntax, repeatable: --set controller.T=0.002",
-    )  # fmt: skip
-    sp.add_argument("--strict", action="store_true", help="make Eq. (22) violations errors")
-    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_run_options(sp, default_out="runs/NAME-TIMESTAMP", strict=True)
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    sp.add_argument(
-        "--overwrite", action="store_true",
-        help="replace the contents of a non-empty run directory given by --out",
-    )  # fmt: skip
     sp.add_argument(
         "--animate", action="store_true",
         help="also write animation.mp4 and posture.png (as `uvms animate DIR`)",

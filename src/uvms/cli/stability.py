@@ -20,6 +20,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..errors import ConfigError
+from .options import add_run_options
 
 # Start-up time: `uvms` imports every verb module to build its parser, so the
 # machinery a verb runs is imported inside its functions.
@@ -46,14 +47,7 @@ def register(subparsers) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sp.add_argument("scenario", help="built-in name (see `uvms list`) or path to a .toml file")
-    sp.add_argument(
-        "--out", metavar="DIR", help="output directory (default runs/stability-NAME-TIMESTAMP)"
-    )
-    sp.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE",
-        help="override a scenario value, TOML syntax, repeatable",
-    )  # fmt: skip
+    add_run_options(sp, default_out="runs/stability-NAME-TIMESTAMP", quiet_help="no progress lines")
     sp.add_argument(
         "--dof", default=None,
         help="DOF of the maps and the validation (default x, or the first controlled DOF)",
@@ -96,10 +90,6 @@ def register(subparsers) -> None:
         help="reference samples for the ranges over the trajectory (default 41)",
     )  # fmt: skip
     sp.add_argument("--no-figures", action="store_true", help="skip the PNG maps")
-    sp.add_argument("--quiet", action="store_true", help="no progress lines")
-    sp.add_argument(
-        "--overwrite", action="store_true", help="replace the contents of a non-empty --out"
-    )
     sp.set_defaults(func=cmd_stability)
 
 

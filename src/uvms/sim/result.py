@@ -86,13 +86,21 @@ class SimResult:
 
     @property
     def error(self) -> np.ndarray:
-        """e = ζ_d − ζ, (N, n); yaw error wrapped to (−π, π]."""
-        return _error(self.ref[:, 0, :], self.zeta)
+        """e = ζ_d − ζ, (N, n); the vehicle's Euler-angle errors wrapped to (−π, π]."""
+        return _error(self.ref[:, 0, :], self.zeta, self.dof_names)
 
 
-def _error(zeta_d: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+#: vehicle DOFs whose error is an angle difference, wrapped (ψ on a 4-DOF vehicle; φ, θ, ψ on 6)
+VEHICLE_ANGLES = ("phi", "theta", "psi")
+
+
+def _error(zeta_d: np.ndarray, zeta: np.ndarray, names) -> np.ndarray:
     e = zeta_d - zeta
-    e[:, 3] = np.angle(np.exp(1j * e[:, 3]))
+    names = tuple(names)
+    n_veh = 6 if names[3:6] == VEHICLE_ANGLES else 4  # the vehicle's DOFs come first
+    for i, name in enumerate(names[:n_veh]):
+        if name in VEHICLE_ANGLES:
+            e[:, i] = np.angle(np.exp(1j * e[:, i]))
     return e
 
 
@@ -118,4 +126,4 @@ class FullRate:
     @property
     def error(self) -> np.ndarray:
         """e = ζ_d − ζ, (N, n); yaw error wrapped to (−π, π]."""
-        return _error(self.zeta_d, self.zeta)
+        return _error(self.zeta_d, self.zeta, self.dof_names)
