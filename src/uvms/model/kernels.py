@@ -697,6 +697,169 @@ def _step_semi_implicit_euler(zeta, xi, tau, dist3, h, ib, fb, w):
     return ok
 
 
+#: ROS2's γ = 1 + 1/√2: the L-stable choice (R(z) → 0 as z → −∞).
+ROS2_GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def step_ros2_implicit_damping(zeta, xi, tau, dist3, h, P):
+    """One ROS2 step with the joint damping implicit, in place (:func:`_step_ros2_damping`)."""
+    n = zeta.shape[0]
+    w = make_work(n, P[0][2])
+    return _step_ros2_damping(zeta, xi, tau, dist3, h, P[0], P[1], w, np.empty((n, n)))
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _ros2_matrix(Mn, ib, fb, gh, Wm):
+    """W = M(ζ_n) + γh·D_j (n×n, kg·m² or kg): the ROS2 iteration matrix in mass form."""
+    n = Mn.shape[0]
+    o_jd = ib[_FO + 15]
+    for i in range(n):
+        for j in range(n):
+            Wm[i, j] = Mn[i, j]
+    for j in range(ib[0], n):
+        Wm[j, j] += gh * fb[o_jd + j]
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _step_ros2_damping(zeta, xi, tau, dist3, h, ib, fb, w, Mn):
+    """One step of ROS2 (a 2-stage Rosenbrock-W method) with the linear joint damping implicit.
+
+    State y = (ζ, ξ), ẏ = F(t, y) = (J(ζ) ξ, M(ζ)⁻¹ (τ + τ_ext(t) − b − D ξ)),
+    Eq. (1). ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999) with γ = 1 + 1/√2:
+
+    .. math::
+
+        (I − γ h A) k_1 = F(t_n, y_n)
+        (I − γ h A) k_2 = F(t_n + h, y_n + h k_1) − 2 k_1
+        y_{n+1} = y_n + (3/2) h k_1 + (1/2) h k_2
+
+    It is second order for *any* matrix A (a W-method), and L-stable when A
+    is the Jacobian of the stiff linear part. Here A keeps the two exact
+    linear terms that make the Alpha 5 wrist stiff, frozen at ζ_n:
+
+    .. math::
+
+        A = [[0, J(ζ_n)], [0, −M(ζ_n)⁻¹ D_j]],   D_j = diag(joint damping)
+
+    (∂ζ̇/∂ξ = J and the joint-damping part of ∂ξ̇/∂ξ; the mass matrix M
+    includes the armature). With r = (r_ζ, r_ξ) the right-hand side of a
+    stage, the linear system splits into one solve in mass form and one
+    product:
+
+    .. math::
+
+        (M(ζ_n) + γ h D_j) k_ξ = M(ζ_n) r_ξ,      k_ζ = r_ζ + γ h J(ζ_n) k_ξ
+
+    (stage 1: M(ζ_n) r_ξ = τ + τ_ext(t_n) + f(ζ_n, ξ_n), f = −(b + D ξ)).
+    Two dynamics evaluations per step against RK4's four, and no stability
+    limit from the damping: a joint mode −d/m ≪ −1/h decays instead of
+    blowing up (RK4 needs h < 2.79 m/d).
+
+    Resting contact: a joint j that starts the step on its stop with ξ_j = 0
+    (where :func:`_joint_stops` leaves it) and whose stage-1 acceleration
+    points into the stop is held for the step: in every solve row and column
+    j become e_j, so k_j = 0 and the free DOFs F obey W_FF k_F = rhs_F (the
+    stop's reaction force only enters row j). Without this the stop acts as
+    one impulse per step and the other DOFs move, for the whole step, as if
+    the joint were free: an O(h) error whatever the integrator's order.
+    :func:`_joint_stops` still handles impacts after the step. ``Mn`` is an
+    n×n scratch array. Returns False if the new state is not finite.
+    """
+    vt = ib[0]
+    n = zeta.shape[0]
+    R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
+    IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
+    f, y, d = vn[0], vn[1], vn[13]
+    k1z, k1x, k2z, k2x, zt, xt, ft = vn[2], vn[3], vn[4], vn[5], vn[6], vn[7], vn[8]
+    rr, jz, lock = vn[9], vn[10], vn[11]
+    gh = ROS2_GAMMA * h
+    # stage 1: M_n, f_n at y_n; (M_n + γhD) k1ξ = τ + f_n
+    _mass_and_bias(zeta, xi, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6)
+    for i in range(n):
+        for j in range(n):
+            Mn[i, j] = M[i, j]
+        rr[i] = tau[i] + dist3[0, i] + f[i]
+    _ros2_matrix(Mn, ib, fb, gh, M)
+    _chol_solve(M, rr, k1x, L, y, d)
+    # resting contact: a joint on its stop, at rest, pushed into it, is held there this step
+    nlock = _ros2_locks(zeta, xi, k1x, ib, fb, lock)
+    if nlock > 0:
+        _ros2_matrix(Mn, ib, fb, gh, M)
+        _lock_rows(M, rr, lock)
+        _chol_solve(M, rr, k1x, L, y, d)
+    # k1ζ = J_n ξ_n + γh J_n k1ξ
+    zeta_dot_v(vt, zeta, xi, k1z)
+    zeta_dot_v(vt, zeta, k1x, jz)
+    for i in range(n):
+        k1z[i] += gh * jz[i]
+        zt[i] = zeta[i] + h * k1z[i]
+        xt[i] = xi[i] + h * k1x[i]
+        ft[i] = tau[i] + dist3[2, i]
+    # stage 2: r = F(t + h, y_n + h k1) − 2 k1, F with the same joints held
+    _mass_and_bias(zt, xt, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6)
+    for i in range(n):
+        f[i] += ft[i]
+    if nlock > 0:
+        _lock_rows(M, f, lock)
+    _chol_solve(M, f, k2x, L, y, d)
+    for i in range(n):
+        k2x[i] -= 2.0 * k1x[i]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += Mn[i, j] * k2x[j]
+        rr[i] = s
+    _ros2_matrix(Mn, ib, fb, gh, M)
+    if nlock > 0:
+        _lock_rows(M, rr, lock)
+    _chol_solve(M, rr, k2x, L, y, d)
+    zeta_dot_v(vt, zt, xt, k2z)
+    zeta_dot_v(vt, zeta, k2x, jz)
+    ok = True
+    for i in range(n):
+        k2z[i] += gh * jz[i] - 2.0 * k1z[i]
+        zeta[i] += h * (1.5 * k1z[i] + 0.5 * k2z[i])
+        xi[i] += h * (1.5 * k1x[i] + 0.5 * k2x[i])
+        if not (math.isfinite(zeta[i]) and math.isfinite(xi[i])):
+            ok = False
+    return ok
+
+
+@nb.njit(cache=True)
+def _ros2_locks(zeta, xi, acc, ib, fb, lock) -> int:
+    """Mark (lock[j] = 1) the joints resting on a stop that ``acc`` pushes into; their count.
+
+    Resting: ζ_j exactly on its stop (where :func:`_joint_stops` puts it) with
+    ξ_j = 0 (what its impulse leaves). Not fast-math: the ±inf of no stop.
+    """
+    o_lo, o_hi = ib[_FO + 20], ib[_FO + 21]
+    k = 0
+    for j in range(zeta.shape[0]):
+        lock[j] = 0.0
+        if xi[j] != 0.0:
+            continue
+        if (zeta[j] <= fb[o_lo + j] and acc[j] < 0.0) or (zeta[j] >= fb[o_hi + j] and acc[j] > 0.0):
+            lock[j] = 1.0
+            k += 1
+    return k
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _lock_rows(A, rhs, lock):
+    """Hold the locked DOFs: row and column j of A become e_j, rhs_j = 0, so the solve of
+    A k = rhs gives k_j = 0 and the free DOFs A_FF k_F = rhs_F (the constraint force
+    e_j λ only enters row j)."""
+    n = A.shape[0]
+    for j in range(n):
+        if lock[j] != 0.0:
+            for i in range(n):
+                A[i, j] = 0.0
+                A[j, i] = 0.0
+            A[j, j] = 1.0
+            rhs[j] = 0.0
+
+
 @nb.njit(cache=True)
 def _has_stops(ib, fb, n) -> bool:
     o_lo, o_hi = ib[_FO + 20], ib[_FO + 21]
@@ -761,7 +924,8 @@ def advance(method, zeta, xi, tau, dist, h, substeps, P, limit):
     """Advance ``substeps`` plant steps of size h under a held τ, in place.
 
     ``dist`` (2·substeps + 1, n) samples the external force every h/2.
-    ``method`` 0 = semi-implicit Euler, 1 = RK4. Returns 0 if fine, 1 on a
+    ``method`` 0 = semi-implicit Euler, 1 = RK4, 2 = ROS2 with the joint damping
+    implicit (:func:`_step_ros2_damping`). Returns 0 if fine, 1 on a
     non-finite state, 2 if any |ζ_i| or |ξ_i| exceeds ``limit`` (runaway),
     3 if a 6-DOF vehicle's pitch reached ±90° (|cos θ| < GIMBAL_COS), where
     the ZYX Euler angles are singular.
@@ -775,11 +939,15 @@ def advance(method, zeta, xi, tau, dist, h, substeps, P, limit):
 def advance_w(method, zeta, xi, tau, dist, h, substeps, ib, fb, limit, w):
     """:func:`advance` with the work arrays ``w`` of :func:`make_work` (no allocation)."""
     six = ib[0] == 6
-    has_stops = _has_stops(ib, fb, zeta.shape[0])
+    n = zeta.shape[0]
+    has_stops = _has_stops(ib, fb, n)
+    Mn = np.empty((n, n) if method == 2 else (0, 0))
     for s in range(substeps):
         d3 = dist[2 * s : 2 * s + 3]
         if method == 1:
             ok = _step_rk4(zeta, xi, tau, d3, h, ib, fb, w)
+        elif method == 2:
+            ok = _step_ros2_damping(zeta, xi, tau, d3, h, ib, fb, w, Mn)
         else:
             ok = _step_semi_implicit_euler(zeta, xi, tau, d3, h, ib, fb, w)
         if not ok:

@@ -292,7 +292,7 @@ class DisturbanceConfig(Strict):
 
 class SimulationConfig(Strict):
     duration: PosFloat
-    integrator: Literal["rk4", "semi_implicit_euler"] = "rk4"
+    integrator: Literal["rk4", "semi_implicit_euler", "ros2_implicit_damping"] = "rk4"
     substeps: Annotated[StrictInt, Field(ge=1)] = 1
     seed: Annotated[StrictInt, Field(ge=0)] = 0
     divergence_limit: PosFloat = 1e4

@@ -1,7 +1,8 @@
 """The closed-loop simulator: sensing → control → actuation → plant.
 
 The controller runs at T under zero-order hold; the plant is integrated with
-a fixed-step method (``"rk4"`` or ``"semi_implicit_euler"``) and
+a fixed-step method (``"rk4"``, ``"semi_implicit_euler"`` or
+``"ros2_implicit_damping"``, see docs/integrators.md) and
 ``substeps`` plant steps per control period. The simulator never inspects
 which controller, actuation or sensing it runs: each is a stage with
 ``reset``/``step`` (or ``apply``/``measure``).
@@ -28,7 +29,7 @@ from . import compiled
 from .disturbances import Disturbance, NoDisturbance, external_force
 from .result import FullRate, SimResult
 
-INTEGRATORS = {"semi_implicit_euler": 0, "rk4": 1}
+INTEGRATORS = {"semi_implicit_euler": 0, "rk4": 1, "ros2_implicit_damping": 2}
 ENGINES = ("compiled", "reference")
 LOOPS = ("auto", "python", "compiled")
 
@@ -49,6 +50,8 @@ def _reference_advance(plant: UVMS, method: int, zeta, xi, tau, dist, h, substep
             k4z, k4x = jac(z4) @ x4, f(z4, x4, tau + d[2])
             zeta += h / 6 * (k1z + 2 * k2z + 2 * k3z + k4z)
             xi += h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+        elif method == 2:
+            _reference_ros2(plant, zeta, xi, tau, d, h)
         else:
             xi += h * f(zeta, xi, tau + d[0])
             zeta += h * (jac(zeta) @ xi)
@@ -56,6 +59,39 @@ def _reference_advance(plant: UVMS, method: int, zeta, xi, tau, dist, h, substep
             return 1
         plant.apply_joint_stops(zeta, xi)
     return 0
+
+
+def _reference_ros2(plant: UVMS, zeta, xi, tau, d, h) -> None:
+    """One ROS2 step with the joint damping implicit (:func:`kernels._step_ros2_damping`),
+    in place, on Pinocchio dynamics: (M_n + γhD) k_ξ = M_n r_ξ, k_ζ = r_ζ + γh J_n k_ξ;
+    a joint resting on its stop and pushed into it is held (its rows dropped)."""
+    gh = kernels.ROS2_GAMMA * h
+    nv = len(plant.vehicle_axes)
+    dj = np.array(plant.tree.joint_damp, float)
+    dj[:nv] = 0.0
+    lo, hi = plant.position_limits()
+    m_n = plant.mass_matrix(zeta)
+    w = m_n + np.diag(gh * dj)
+    j_n = plant.kinematics_jacobian(zeta)
+    rhs1 = tau + d[0] + plant.generalized_forces(zeta, xi)
+    k1x = np.linalg.solve(w, rhs1)
+    held = (xi == 0.0) & (((zeta <= lo) & (k1x < 0.0)) | ((zeta >= hi) & (k1x > 0.0)))
+    free = ~held
+
+    def solve(a, b):
+        out = np.zeros_like(b)
+        out[free] = np.linalg.solve(a[np.ix_(free, free)], b[free])
+        return out
+
+    k1x = solve(w, rhs1)
+    k1z = j_n @ xi + gh * (j_n @ k1x)
+    z2, x2 = zeta + h * k1z, xi + h * k1x
+    m2 = plant.mass_matrix(z2)
+    r2 = solve(m2, tau + d[2] + plant.generalized_forces(z2, x2)) - 2.0 * k1x
+    k2x = solve(w, m_n @ r2)
+    k2z = plant.kinematics_jacobian(z2) @ x2 - 2.0 * k1z + gh * (j_n @ k2x)
+    zeta += h * (1.5 * k1z + 0.5 * k2z)
+    xi += h * (1.5 * k1x + 0.5 * k2x)
 
 
 def time_grid(T: float, n_steps: int, rng, period_jitter=None) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +214,8 @@ def simulate(
         control period.
     reference : object with ``sample(t (N,)) -> (N, 3, n)``.
     duration : s; the run has round(duration / T) control steps.
-    integrator : ``"rk4"`` or ``"semi_implicit_euler"``.
+    integrator : ``"rk4"``, ``"semi_implicit_euler"`` or ``"ros2_implicit_damping"``
+        (ROS2 with the joint damping implicit: few substeps on stiff wrists).
     substeps : plant steps per control period (≥ 1).
     disturbance : τ_d(t) of Eq. (1), default none; the plant receives τ − τ_d.
     actuation, sensing : stages; default ideal (Section IV).
