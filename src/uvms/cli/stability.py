@@ -84,7 +84,8 @@ def register(subparsers) -> None:
         help="initial velocity of the analysed DOF in validation runs (default 1e-3)",
     )  # fmt: skip
     sp.add_argument(
-        "--integrator", default="rk4", choices=["rk4", "semi_implicit_euler"],
+        "--integrator", default="rk4",
+        choices=["rk4", "semi_implicit_euler", "ros2_implicit_damping"],
         help="plant integrator of the validation runs (default rk4)",
     )  # fmt: skip
     sp.add_argument(

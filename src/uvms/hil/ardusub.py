@@ -54,6 +54,7 @@ from ..actuation.model_stage import ModelActuation
 from ..errors import ConfigError
 from ..model import kernels
 from ..model.build import rpy_matrix
+from ..sim.simulator import INTEGRATORS
 
 MAGIC_16 = 18458
 MAGIC_32 = 29569
@@ -132,7 +133,7 @@ class ArduSubPhysics:
         self.g = float(plant.spec.gravity)
         sim = setup.sim_kwargs or {}
         self.h_max = float(setup.controller.T) / int(sim.get("substeps", 1))
-        self.method = 1 if sim.get("integrator", "rk4") == "rk4" else 0
+        self.method = INTEGRATORS[sim.get("integrator", "rk4")]
         self.limit = float(sim.get("divergence_limit", 1e4))
         self.T_ctrl = float(setup.controller.T)
         self.tau_limit = np.asarray(plant.torque_limits(), float)
