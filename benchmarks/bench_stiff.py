@@ -6,7 +6,7 @@ damping) has a velocity mode near −2,500 1/s, so RK4 needs h < 2.79/2,500 s
 
 1. Closed loop, whole run, same seed: a reference with RK4 at h = 0.1 ms
    (``substeps = 100`` at T = 10 ms) against RK4 × 20 (the setting before
-   issue 19), RK4 × 10 and ``ros2_implicit_damping`` × 1, 2, 4, 5: dynamics
+   issue 19), RK4 × 10 and ``ros2_implicit_damping`` × 1, 2, 4 … 8: dynamics
    evaluations per control step, per DOF the largest deviation from the
    reference as a fraction of that DOF's RMS tracking error |ζ − ζ_d| in the
    reference (criterion < 1 %; DOFs whose RMS is below 1e-6 are not moved by
@@ -14,7 +14,8 @@ damping) has a velocity mode near −2,500 1/s, so RK4 needs h < 2.79/2,500 s
    absolute terms), the largest end-effector deviation (criterion < 0.1 mm),
    and the smallest substep count of the new integrator that meets both.
    Once with the scenario's sensors (``--sensing as-configured``: noise and
-   quantisation) and once with ``[sensing] kind = "perfect"``.
+   quantisation) and once with ``[sensing] kind = "perfect"``, there also
+   against ``ros2_implicit_damping`` at h = 0.1 ms (RK4's limit, see 2.).
 2. One control period, open loop (``--periods``): from the reference's
    state at sampled t_k with its applied τ, each integrator against RK4 at
    0.1 ms, and RK4 at 0.1, 0.05 and 0.025 ms against ROS2 at 0.1 ms: the
@@ -46,6 +47,9 @@ CANDIDATES = (
     ("ros2_implicit_damping", 2),
     ("ros2_implicit_damping", 4),
     ("ros2_implicit_damping", 5),
+    ("ros2_implicit_damping", 6),
+    ("ros2_implicit_damping", 7),
+    ("ros2_implicit_damping", 8),
 )
 DOF_TOL = 0.01  # of the DOF's RMS tracking error
 EE_TOL = 1e-4  # m
@@ -61,28 +65,19 @@ def _run(setup, integrator, substeps, duration):
     return r, wall
 
 
-def closed_loop(name: str, duration: float | None, sensing: str):
-    over = ['sensing={kind="perfect"}'] if sensing == "perfect" else []
-    setup = build(load_scenario(name, over))
-    dur = duration or setup.sim_kwargs["duration"]
-    plant = setup.plant
-    T = setup.controller.T
-    print(f"\n== {name}, sensing {sensing}: closed loop {dur:g} s, T = {T * 1e3:g} ms")
-    ref, wall = _run(setup, "rk4", 100, dur)
-    print(f"reference rk4 x 100 (h = {T / 100 * 1e3:g} ms): {wall:.1f} s wall")
-    err = ref.zeta - ref.ref[:, 0, :]
-    rms = np.sqrt(np.mean(err**2, axis=0))
+def _table(plant, title, ref, runs):
+    """Print each run's deviation from ``ref``; the smallest passing ROS2 substep count."""
+    rms = np.sqrt(np.mean((ref.zeta - ref.ref[:, 0, :]) ** 2, axis=0))
     moved = rms >= MOVED
     ee_ref = plant.end_effector_positions(ref.zeta)
     names = plant.dof_names
-    print("RMS tracking error per DOF: " + ", ".join(
+    print(f"-- against {title}; RMS tracking error per DOF: " + ", ".join(
         f"{d} {v:.3g}" for d, v in zip(names, rms, strict=True)
     ))  # fmt: skip
     print(f"{'integrator':>22} {'sub':>4} {'evals':>6} {'worst DOF':>10} {'dev/RMS':>9} "
           f"{'EE mm':>8} {'pass':>5}   unmoved DOFs: max |dev|")  # fmt: skip
     chosen = None
-    for integ, sub in CANDIDATES:
-        r, _ = _run(setup, integ, sub, dur)
+    for (integ, sub), r in runs.items():
         dev = np.abs(r.zeta - ref.zeta).max(axis=0)
         frac = np.where(moved, dev / np.where(moved, rms, 1.0), 0.0)
         worst = int(np.argmax(frac))
@@ -91,12 +86,31 @@ def closed_loop(name: str, duration: float | None, sensing: str):
         if ok and chosen is None and integ == "ros2_implicit_damping":
             chosen = sub
         rest = " ".join(f"{names[i]} {dev[i]:.1e}" for i in np.flatnonzero(~moved))
-        print(f"{integ:>22} {sub:>4} {EVALS[integ] * sub:>6} {names[worst]:>10} "
-              f"{frac.max() * 100:>8.3f}% {ee * 1e3:>8.4f} {'yes' if ok else 'no':>5}   {rest}")
+        print(
+            f"{integ:>22} {sub:>4} {EVALS[integ] * sub:>6} {names[worst]:>10} "
+            f"{frac.max() * 100:>8.3f}% {ee * 1e3:>8.4f} {'yes' if ok else 'no':>5}   {rest}"
+        )
         print("      dev/RMS % per moved DOF: " + ", ".join(
             f"{names[i]} {frac[i] * 100:.3g}" for i in np.flatnonzero(moved)
         ))  # fmt: skip
     print(f"smallest ros2_implicit_damping substeps meeting both: {chosen}")
+
+
+def closed_loop(name: str, duration: float | None, sensing: str):
+    over = ['sensing={kind="perfect"}'] if sensing == "perfect" else []
+    setup = build(load_scenario(name, over))
+    dur = duration or setup.sim_kwargs["duration"]
+    T = setup.controller.T
+    print(f"\n== {name}, sensing {sensing}: closed loop {dur:g} s, T = {T * 1e3:g} ms")
+    ref, wall = _run(setup, "rk4", 100, dur)
+    print(f"reference rk4 x 100 (h = {T / 100 * 1e3:g} ms): {wall:.1f} s wall")
+    runs = {c: _run(setup, *c, dur)[0] for c in CANDIDATES}
+    _table(setup.plant, "rk4 x 100", ref, runs)
+    if sensing == "perfect":
+        # RK4's own O(h) error at a resting joint stop (see the one-period study): also
+        # against the method's converged run at the same h = 0.1 ms
+        ref2, _ = _run(setup, "ros2_implicit_damping", 100, dur)
+        _table(setup.plant, "ros2_implicit_damping x 100", ref2, {("rk4", 100): ref, **runs})
     return setup, ref
 
 
@@ -119,7 +133,7 @@ def periods(setup, ref, every: int = 7) -> None:
         for key, m, sub in (("rk4 x 20", rk4, 20), ("rk4 x 100", rk4, 100),
                             ("rk4 x 200", rk4, 200), ("rk4 x 400", rk4, 400),
                             ("ros2 x 100", ros2, 100), *(
-                                (f"ros2 x {s}", ros2, s) for s in (1, 2, 4, 5))):  # fmt: skip
+                                (f"ros2 x {s}", ros2, s) for s in (1, 2, 4, 5, 8))):  # fmt: skip
             rows.setdefault(key, []).append(_period(plant, m, sub, z0, x0, tau, T))
     names = plant.dof_names
     print(f"\none control period open loop, {len(ks)} periods from the reference's states:")
