@@ -11,7 +11,7 @@ Prints, in one run on one machine:
   after checking that its mass matrix equals ours (``hydrodynamics=False``);
   and the ratio ours / MuJoCo per integrator;
 * the wall time of the 200,000-step pool experiment, and the rate of the
-  4,000-step bluerov2-alpha5 run (10 DOFs, RK4 x 20 substeps);
+  4,000-step bluerov2-alpha5 run (10 DOFs) as configured and with RK4 x 20 substeps;
 * ``simulate_batch`` throughput with 1 and 2 threads;
 * each stage compiled for issue 19 (CTC, SMC, scaled-pool sensing, held
   readings, bounded-LSQ allocation) in the Python and the compiled loop
@@ -60,10 +60,11 @@ def _best(fn, repeats):
     return wall, cpu
 
 
-def loop_rate(scenario: str, integrator: str | None, repeats: int):
-    """(steps, wall rate, cpu rate) of the scenario's simulator loop."""
+def loop_rate(scenario: str, integrator: str | None, repeats: int, substeps: int = 1):
+    """(steps, wall rate, cpu rate) of the scenario's simulator loop (``integrator`` None:
+    the scenario's integrator and substeps)."""
     setup = build(load_scenario(scenario))
-    kw = {} if integrator is None else {"integrator": integrator, "substeps": 1}
+    kw = {} if integrator is None else {"integrator": integrator, "substeps": substeps}
     run_setup(setup, **kw, duration=0.05)  # JIT warm-up
     best_w, best_c, steps = np.inf, np.inf, 0
     for _ in range(repeats):
@@ -440,10 +441,14 @@ def main() -> None:
     steps, rw, rc = loop_rate("pool-experiment", None, args.repeats)
     print(f"pool-experiment ({steps} steps at 0.1 ms, sensing + DTDE + III.D chain + "
           f"allocation + plant): {steps / rw:.2f} s  ({steps / rc:.2f} s CPU)")  # fmt: skip
-    # BlueROV2 Heavy + Alpha 5: 10 DOFs, RK4 x 20 substeps, ROV sensors, 8-thruster allocation
+    # BlueROV2 Heavy + Alpha 5: 10 DOFs, ROV sensors, 8-thruster allocation; the plant as
+    # configured (ros2_implicit_damping x 8 since issue 19) and as before (RK4 x 20)
+    sim = load_scenario("bluerov2-alpha5").simulation
     steps, rw, rc = loop_rate("bluerov2-alpha5", None, args.repeats)
     print(f"bluerov2-alpha5 (as configured): {rw:>9,.0f}  ({rc:>9,.0f}) control steps/s "
-          f"[{steps} steps; x20 plant substeps]")  # fmt: skip
+          f"[{steps} steps; {sim.integrator} x {sim.substeps}]")  # fmt: skip
+    steps, rw, rc = loop_rate("bluerov2-alpha5", "rk4", args.repeats, substeps=20)
+    print(f"bluerov2-alpha5 (rk4 x 20):      {rw:>9,.0f}  ({rc:>9,.0f}) control steps/s")
     br = batch_rates(args.scenario, args.batch_runs, 2.0, args.repeats)
     for threads, (bw, bc) in br.items():
         # CPU time / wall time: the cores the threads actually got on a shared machine

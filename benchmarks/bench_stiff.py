@@ -23,7 +23,9 @@ damping) has a velocity mode near −2,500 1/s, so RK4 needs h < 2.79/2,500 s
    whether RK4's limit as h → 0 is the ROS2 one (the reference's own error).
 
     PYTHONPATH=src python benchmarks/bench_stiff.py [--scenario NAME] [--duration S]
-        [--sensing as-configured|perfect|both] [--no-periods]
+        [--sensing as-configured|perfect|both] [--no-periods] [--cost-only]
+
+3. The plant's own cost per control step (``kernels.advance``, CPU time) per integrator.
 """
 
 from __future__ import annotations
@@ -152,6 +154,31 @@ def periods(setup, ref, every: int = 7) -> None:
             ))  # fmt: skip
 
 
+def plant_cost(setup, repeats: int = 5, periods: int = 2000) -> None:
+    """CPU µs per control period of ``kernels.advance`` alone (the plant, no loop around it)."""
+    plant, T = setup.plant, setup.controller.T
+    z0 = np.asarray(setup.reference.sample(np.zeros(1))[0, 0], float)
+    tau = np.zeros(plant.dof)
+    print(f"\nplant cost per {T * 1e3:g} ms control period (kernels.advance, CPU time, best of "
+          f"{repeats} x {periods} periods):")  # fmt: skip
+    base = None
+    for integ, sub in (("rk4", 20), *(("ros2_implicit_damping", s) for s in (4, 8))):
+        m = INTEGRATORS[integ]
+        d = np.zeros((2 * sub + 1, plant.dof))
+        z, x = z0.copy(), np.zeros(plant.dof)
+        kernels.advance(m, z, x, tau, d, T / sub, sub, plant.packed, 1e9)  # compile / load
+        best = np.inf
+        for _ in range(repeats):
+            z, x = z0.copy(), np.zeros(plant.dof)
+            c0 = time.process_time()
+            for _ in range(periods):
+                kernels.advance(m, z, x, tau, d, T / sub, sub, plant.packed, 1e9)
+            best = min(best, (time.process_time() - c0) / periods)
+        base = base or best
+        print(f"  {integ:>22} x {sub:<3} {EVALS[integ] * sub:>3} evaluations: {best * 1e6:7.1f} µs"
+              f"  ({base / best:.2f}x rk4 x 20)")  # fmt: skip
+
+
 def main() -> None:
     warnings.simplefilter("ignore", UserWarning)  # the scenarios' K_P = 0 notice
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -160,13 +187,19 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
     ap.add_argument("--sensing", choices=("as-configured", "perfect", "both"), default="both")
     ap.add_argument("--no-periods", action="store_true", help="skip the one-period study")
+    ap.add_argument("--cost-only", action="store_true", help="only the plant cost per step")
     args = ap.parse_args()
+    if args.cost_only:
+        for name in args.scenario or ["bluerov2-alpha5"]:
+            plant_cost(build(load_scenario(name)))
+        return
     modes = ("as-configured", "perfect") if args.sensing == "both" else (args.sensing,)
     for name in args.scenario or ["bluerov2-alpha5", "bluerov2-alpha5-pwm"]:
         for mode in modes:
             setup, ref = closed_loop(name, args.duration, mode)
             if mode == modes[-1] and not args.no_periods:
                 periods(setup, ref)
+        plant_cost(setup)
 
 
 if __name__ == "__main__":
