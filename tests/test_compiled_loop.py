@@ -43,7 +43,13 @@ def _both(setup, **kw):
 
 @pytest.mark.parametrize(
     ("integrator", "substeps", "every"),
-    [("semi_implicit_euler", 1, 1), ("rk4", 1, 1), ("rk4", 3, 7), ("semi_implicit_euler", 2, 4)],
+    [
+        ("semi_implicit_euler", 1, 1),
+        ("rk4", 1, 1),
+        ("rk4", 3, 7),
+        ("semi_implicit_euler", 2, 4),
+        ("ros2_implicit_damping", 2, 3),
+    ],
 )
 def test_paper_sim_equal(paper, integrator, substeps, every):
     # 5 s: crosses the Eq. (25) onset at 4 s and a chunk boundary (4096 steps)

@@ -32,7 +32,7 @@ def test_runs_are_repeatable_and_do_not_mutate(setup):
         np.testing.assert_array_equal(a, b)
 
 
-@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler", "ros2_implicit_damping"])
 def test_compiled_loop_matches_reference_loop(setup, integrator):
     kw = dict(duration=0.03, integrator=integrator, substeps=2)
     fast = run_setup(setup, **kw, engine="compiled")
