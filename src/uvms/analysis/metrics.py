@@ -39,21 +39,30 @@ class TrackingMetrics:
 
 
 def end_effector_error(
-    plant, result: SimResult, stride: int = 1, unmeasured=None
+    plant, result: SimResult, stride: int = 1, unmeasured=None, ee=None
 ) -> tuple[np.ndarray, np.ndarray]:
     """(t, e_ee) with e_ee = p_ee(ζ_d) − p_ee(ζ), (N, 3) m, every ``stride`` samples.
 
     ``unmeasured`` (n,) bool: those DOFs of ζ are replaced by the reference
     before the forward kinematics, i.e. the end-effector error as a system
     that cannot measure them would compute it (the pool experiment has no x, y).
+
+    ``ee``: ``(p, p_d)``, the end-effector positions (N, 3) m of every row of
+    ``result.zeta`` and ``result.zeta_d`` if the caller has them already (a run's
+    ``trajectory.npz`` keys ``ee``, ``ee_d``): their rows are used instead of
+    the forward kinematics, which is row by row, so the values are the same.
     """
     sl = slice(None, None, stride)
     zeta = result.zeta[sl]
-    if unmeasured is not None and np.any(unmeasured):
+    measured_all = unmeasured is None or not np.any(unmeasured)
+    if not measured_all:
         zeta = zeta.copy()
         zeta[:, unmeasured] = result.zeta_d[sl][:, unmeasured]
-    p = plant.end_effector_positions(zeta)
-    pd = plant.end_effector_positions(result.zeta_d[sl])
+    if ee is not None and measured_all:
+        p = ee[0][sl]
+    else:
+        p = plant.end_effector_positions(zeta)
+    pd = ee[1][sl] if ee is not None else plant.end_effector_positions(result.zeta_d[sl])
     return result.t[sl], pd - p
 
 
@@ -63,7 +72,12 @@ def ee_stride(steps: int, max_samples: int = 50_000) -> int:
 
 
 def tracking_metrics(
-    plant, result: SimResult, steady_from: float, stride: int | None = None, unmeasured=None
+    plant,
+    result: SimResult,
+    steady_from: float,
+    stride: int | None = None,
+    unmeasured=None,
+    ee=None,
 ) -> TrackingMetrics:
     """RMS and max of e = ζ_d − ζ and of the end-effector error for t ≥ steady_from.
 
@@ -73,7 +87,7 @@ def tracking_metrics(
 
     The end-effector error is evaluated every ``stride`` samples (default:
     :func:`ee_stride`, at most 50,000 samples per run); see
-    :func:`end_effector_error` for ``unmeasured``.
+    :func:`end_effector_error` for ``unmeasured`` and ``ee``.
     """
     stride = ee_stride(result.steps) if stride is None else stride
     mask = result.t >= steady_from - 1e-12
@@ -81,7 +95,7 @@ def tracking_metrics(
     if fallback:  # the run stopped before the window: report the whole run, and say so
         mask = np.ones_like(result.t, dtype=bool)
     e = result.error[mask]
-    t_ee, e_ee = end_effector_error(plant, result, stride, unmeasured)
+    t_ee, e_ee = end_effector_error(plant, result, stride, unmeasured, ee)
     m_ee = t_ee >= (0.0 if fallback else steady_from) - 1e-12
     if not np.any(m_ee):
         m_ee = np.ones_like(t_ee, dtype=bool)

@@ -172,9 +172,9 @@ def _warm_up(setup, say: Callable[[str], None]) -> None:
         raise KeyboardInterrupt
 
 
-def metrics_dict(setup, result, steady_from: float) -> dict:
-    """The ``metrics.json`` content for a run."""
-    tm = tracking_metrics(setup.plant, result.full_rate(), steady_from)
+def metrics_dict(setup, result, steady_from: float, ee=None) -> dict:
+    """The ``metrics.json`` content for a run (``ee``: see :func:`end_effector_error`)."""
+    tm = tracking_metrics(setup.plant, result.full_rate(), steady_from, ee=ee)
     ctrl = getattr(setup.controller, "controlled", None)
     return {
         "scenario": setup.scenario.name,
@@ -360,11 +360,13 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
             meta = trajectory_meta(setup, result)
             arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
             npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
+        # the file's end-effector columns serve the metrics and figures too (every row logged)
+        ee = (arrays["ee"], arrays["ee_d"]) if result.full is None else None
         write_parquet(out / "trajectory.parquet", arrays, meta)
-        metrics = _metrics(setup, result, warn_msgs)
+        metrics = _metrics(setup, result, warn_msgs, ee)
         atomic_write_json(out / "metrics.json", metrics)
         if figures and result.rows > 1:
-            _figures(setup, result, out, scenario.analysis.steady_from)
+            _figures(setup, result, out, scenario.analysis.steady_from, ee)
     finally:
         if npz is not None:
             with deferred_sigint():  # whatever ended the block, the trajectory file is whole
@@ -377,14 +379,17 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
     return RunOutput(out, result, metrics, warn_msgs)
 
 
-def _metrics(setup, result, warn_msgs) -> dict:
-    """``metrics.json`` of a finished (or interrupted) run, paper tables included."""
+def _metrics(setup, result, warn_msgs, ee=None) -> dict:
+    """``metrics.json`` of a finished (or interrupted) run, paper tables included.
+
+    ``ee``: the end-effector positions of every row, if computed already
+    (see :func:`~uvms.analysis.metrics.end_effector_error`)."""
     scenario = setup.scenario
     steady = scenario.analysis.steady_from
     if result.steps == 0:  # stopped (Ctrl-C) before one step completed: nothing to measure
         metrics = _no_metrics(setup, result, steady)
     else:
-        metrics = metrics_dict(setup, result, steady)
+        metrics = metrics_dict(setup, result, steady, ee)
     warn_msgs.extend(saturation_warnings(setup, result))
     metrics["warnings"] = warn_msgs
     metrics["output_every"] = result.every
@@ -394,7 +399,7 @@ def _metrics(setup, result, warn_msgs) -> dict:
         ctrl = getattr(setup.controller, "controlled", None)
         unmeasured = None if ctrl is None else ~np.asarray(ctrl, bool)
         full = result.full_rate()
-        t2, t3 = tables(tracking_metrics(setup.plant, full, steady, unmeasured=unmeasured))
+        t2, t3 = tables(tracking_metrics(setup.plant, full, steady, unmeasured=unmeasured, ee=ee))
         metrics["table2"], metrics["table3"] = t2, t3
         metrics["table3_note"] = (
             "e_p from the controlled DOFs with x, y at their reference, as the pool "
@@ -475,7 +480,7 @@ def _no_metrics(setup, result, steady_from: float) -> dict:
     }  # fmt: skip
 
 
-def _figures(setup, result, out: Path, steady: float) -> None:
+def _figures(setup, result, out: Path, steady: float, ee=None) -> None:
     from ..plotting import figures as fg
 
     title = f"{setup.scenario.name}: "
@@ -510,13 +515,13 @@ def _figures(setup, result, out: Path, steady: float) -> None:
     # with unmeasured DOFs (the pool's x, y) show the error as Table 3 counts it
     unmeasured = None if dofs is None else ~np.asarray(ctrl, bool)
     note = "" if unmeasured is None else " (x, y at reference, as in Table 3)"
-    t_ee, e_ee = end_effector_error(setup.plant, result, stride=stride, unmeasured=unmeasured)
+    t_ee, e_ee = end_effector_error(setup.plant, result, stride, unmeasured, ee)
     fg.ee_error_figure(
         t_ee, e_ee, out / "ee_error.png", title + "end-effector error" + note, steady, band
     )
     if setup.scenario.analysis.paper_tables:
         sl = slice(None, None, stride)
-        pd = setup.plant.end_effector_positions(result.zeta_d[sl])
+        pd = setup.plant.end_effector_positions(result.zeta_d[sl]) if ee is None else ee[1][sl]
         fg.ee_error_3d_figure(
             t_ee, pd - e_ee, pd, out / "ee_error_3d.png", title + "end effector in 3-D" + note
         )
