@@ -353,21 +353,29 @@ def write_result(setup, rd: RunDir, result, warn_msgs, figures: bool, say) -> Ru
     # 1-2 % larger files than level 6 (paper-sim 7.30 vs 7.24 MB, pool 83 vs 82 MB), 3/4 the time.
     # A Ctrl-C held off by the first block is raised as it closes, so that block sits
     # inside the try: the writer is always waited for before anyone lists the files.
-    npz = None
+    npz = helper = None
     try:
         with deferred_sigint():
             arrays = trajectory_arrays(setup, result)
             meta = trajectory_meta(setup, result)
             arrays["meta_json"] = np.array(meta_json(meta, column_specs(arrays, meta)))
+            # the file's end-effector columns serve the metrics and figures (every row logged)
+            ee = (arrays["ee"], arrays["ee_d"]) if result.full is None else None
+            jobs = []
+            if figures and result.rows > 1:
+                jobs = _figure_jobs(setup, result, out, scenario.analysis.steady_from, ee)
+            helper, jobs = _FigureHelper.start(jobs)  # before the npz thread: fork, then threads
             npz = _Background(atomic_savez, out / "trajectory.npz", level=1, **arrays)
-        # the file's end-effector columns serve the metrics and figures too (every row logged)
-        ee = (arrays["ee"], arrays["ee_d"]) if result.full is None else None
         write_parquet(out / "trajectory.parquet", arrays, meta)
         metrics = _metrics(setup, result, warn_msgs, ee)
         atomic_write_json(out / "metrics.json", metrics)
-        if figures and result.rows > 1:
-            _figures(setup, result, out, scenario.analysis.steady_from, ee)
+        for _name, draw in jobs:
+            draw()
+        if helper is not None:
+            helper.wait()
     finally:
+        if helper is not None:
+            helper.stop()  # after an error or a Ctrl-C here; nothing left to stop otherwise
         if npz is not None:
             with deferred_sigint():  # whatever ended the block, the trajectory file is whole
                 npz.wait()
@@ -481,6 +489,17 @@ def _no_metrics(setup, result, steady_from: float) -> dict:
 
 
 def _figures(setup, result, out: Path, steady: float, ee=None) -> None:
+    """Draw every figure of a run into ``out``, in this process."""
+    for _name, draw in _figure_jobs(setup, result, out, steady, ee):
+        draw()
+
+
+def _figure_jobs(setup, result, out: Path, steady: float, ee=None) -> list:
+    """The figures of a run as ``(file name, draw)`` pairs; ``draw()`` writes ``out/name``.
+
+    ``ee``: the end-effector positions of every row, if computed already
+    (see :func:`~uvms.analysis.metrics.end_effector_error`).
+    """
     from ..plotting import figures as fg
 
     title = f"{setup.scenario.name}: "
@@ -490,41 +509,146 @@ def _figures(setup, result, out: Path, steady: float, ee=None) -> None:
     ]  # fmt: skip
     dist = setup.scenario.disturbance
     band = fg.band_label(steady, None if dist.kind == "none" else dist.onset)
-    fg.tracking_figure(result, out / "tracking.png", title + "tracking", steady, dofs, band)
-    fg.errors_figure(result, out / "errors.png", title + "tracking error", steady, dofs, band)
+    jobs = [
+        ("tracking.png", lambda: fg.tracking_figure(
+            result, out / "tracking.png", title + "tracking", steady, dofs, band)),
+        ("errors.png", lambda: fg.errors_figure(
+            result, out / "errors.png", title + "tracking error", steady, dofs, band)),
+    ]  # fmt: skip
     if "thrust" in result.channels and "volts" not in result.channels:  # a model file's
         act = setup.actuation
-        fg.thruster_torque_figure(
-            result, out / "effort.png", title + "thrusts and joint torques",
-            act.allocator.f_min, act.allocator.f_max, act.torque_limit,
-            result.dof_names[act.nvv:], steady_from=steady, band=band,
-        )  # fmt: skip
+
+        def effort():
+            fg.thruster_torque_figure(
+                result, out / "effort.png", title + "thrusts and joint torques",
+                act.allocator.f_min, act.allocator.f_max, act.torque_limit,
+                result.dof_names[act.nvv:], steady_from=steady, band=band,
+            )  # fmt: skip
     elif "thrust" in result.channels:
         act = setup.actuation
-        fg.actuator_effort_figure(
-            result, out / "effort.png", title + "control effort",
-            thrust_limits=(float(act.allocator.f_min.min()), float(act.allocator.f_max.max())),
-            volt_limit=float(np.max(act.drives.command_limit)), steady_from=steady, band=band,
-        )  # fmt: skip
+
+        def effort():
+            fg.actuator_effort_figure(
+                result, out / "effort.png", title + "control effort",
+                thrust_limits=(float(act.allocator.f_min.min()),
+                               float(act.allocator.f_max.max())),
+                volt_limit=float(np.max(act.drives.command_limit)), steady_from=steady,
+                band=band,
+            )  # fmt: skip
     else:
-        fg.effort_figure(
-            result, out / "effort.png", title + "control effort", dofs, steady_from=steady,
-            band=band,
-        )  # fmt: skip
+
+        def effort():
+            fg.effort_figure(
+                result, out / "effort.png", title + "control effort", dofs, steady_from=steady,
+                band=band,
+            )  # fmt: skip
+
+    jobs.append(("effort.png", effort))
     stride = max(1, result.rows // 4000)  # figures need fewer points than metrics
     # with unmeasured DOFs (the pool's x, y) show the error as Table 3 counts it
     unmeasured = None if dofs is None else ~np.asarray(ctrl, bool)
     note = "" if unmeasured is None else " (x, y at reference, as in Table 3)"
-    t_ee, e_ee = end_effector_error(setup.plant, result, stride, unmeasured, ee)
-    fg.ee_error_figure(
-        t_ee, e_ee, out / "ee_error.png", title + "end-effector error" + note, steady, band
-    )
-    if setup.scenario.analysis.paper_tables:
-        sl = slice(None, None, stride)
-        pd = setup.plant.end_effector_positions(result.zeta_d[sl]) if ee is None else ee[1][sl]
-        fg.ee_error_3d_figure(
-            t_ee, pd - e_ee, pd, out / "ee_error_3d.png", title + "end effector in 3-D" + note
+
+    def ee_figures():
+        t_ee, e_ee = end_effector_error(setup.plant, result, stride, unmeasured, ee)
+        fg.ee_error_figure(
+            t_ee, e_ee, out / "ee_error.png", title + "end-effector error" + note, steady, band
         )
+        if setup.scenario.analysis.paper_tables:
+            sl = slice(None, None, stride)
+            pd = setup.plant.end_effector_positions(result.zeta_d[sl]) if ee is None else ee[1][sl]
+            fg.ee_error_3d_figure(
+                t_ee, pd - e_ee, pd, out / "ee_error_3d.png", title + "end effector in 3-D" + note
+            )
+
+    jobs.append(("ee_error.png", ee_figures))
+    return jobs
+
+
+class _FigureHelper:
+    """Figures drawn in a forked child process, on a second core, while this process writes
+    the trajectory, metrics and the other figures: matplotlib spends about 0.5 s CPU per
+    3 × 3 grid figure in its own Python code (ticks, text layout), not in the lines.
+
+    The child draws :attr:`NAMES` (written atomically like every figure) and reports
+    success or its exception through a pipe; :meth:`wait` re-raises that exception here.
+    Ctrl-C is ignored in the child: this process gets it and :meth:`stop` ends the child
+    with SIGTERM, which it turns into an exception, so no temporary file is left.
+    """
+
+    #: the figures the child draws (about half of a run's figure time)
+    NAMES = ("tracking.png", "errors.png")
+
+    def __init__(self, jobs: list):
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        self._reply, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_draw_in_child, args=(jobs, send), name="uvms-figures",
+                                 daemon=True)  # fmt: skip
+        self._proc.start()
+        send.close()
+
+    @classmethod
+    def start(cls, jobs: list) -> tuple[_FigureHelper | None, list]:
+        """``(helper, the jobs left to this process)``; no helper (all jobs left here) on
+        one core, without ``fork``, or if this process runs other threads (a fork copies
+        only this one, and their locks with it)."""
+        import multiprocessing
+
+        mine = [j for j in jobs if j[0] in cls.NAMES]
+        if (
+            not mine
+            or len(mine) == len(jobs)
+            or (os.cpu_count() or 1) < 2
+            or "fork" not in multiprocessing.get_all_start_methods()
+            or threading.active_count() > 1
+            or threading.current_thread() is not threading.main_thread()
+        ):
+            return None, jobs
+        return cls(mine), [j for j in jobs if j[0] not in cls.NAMES]
+
+    def wait(self) -> None:
+        """Wait for the child; raise its exception, or say how it ended without one."""
+        self._proc.join()
+        if self._reply.poll():
+            error = self._reply.recv()
+        else:
+            error = RuntimeError(
+                f"the figure process ended without a result (exit code {self._proc.exitcode})"
+            )
+        self._reply.close()
+        if error is not None:
+            raise error
+
+    def stop(self) -> None:
+        """End the child if it is still drawing (this process is unwinding), and reap it."""
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join()
+
+
+def _draw_in_child(jobs: list, reply) -> None:
+    """The figure child: draw ``jobs``; send None, or the exception that stopped it."""
+    import signal
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt("figures stopped")
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, stop)
+    try:
+        for _name, draw in jobs:
+            draw()
+    except BaseException as exc:  # noqa: BLE001 - handed to the parent, which raises it
+        try:
+            reply.send(exc)
+        except Exception:  # noqa: BLE001 - an exception that does not pickle
+            reply.send(RuntimeError(f"{type(exc).__name__}: {exc}"))
+    else:
+        reply.send(None)
+    finally:
+        reply.close()
 
 
 def _dump_overrides(text: str, overrides: list[str]) -> str:
