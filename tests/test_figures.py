@@ -1,5 +1,7 @@
 """Figures and tables that explain themselves (issue 10)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from matplotlib.collections import PolyCollection
@@ -148,3 +150,87 @@ def test_pool_run_labels_which_e_p_is_table3():
         ee_axis_rms = ee_axis_max = np.zeros(3)
 
     assert "Table 3's reading" in format_tables(*tables(TM()))
+
+
+# --- the figure child of `uvms run` (a second core draws tracking and errors) -----------
+
+
+def _short_run():
+    from uvms.scenarios.loader import build, run_setup
+
+    setup = build(load_scenario("paper-sim"))
+    return setup, run_setup(setup, duration=0.3)
+
+
+def test_figures_drawn_in_the_child_are_the_bytes_drawn_here(tmp_path):
+    from uvms.runs.run import _figure_jobs, _FigureHelper
+
+    setup, result = _short_run()
+    here, there = tmp_path / "here", tmp_path / "there"
+    here.mkdir(), there.mkdir()
+    for _name, draw in _figure_jobs(setup, result, here, 0.1):
+        draw()
+    jobs = _figure_jobs(setup, result, there, 0.1)
+    helper = _FigureHelper([j for j in jobs if j[0] in _FigureHelper.NAMES])
+    for _name, draw in [j for j in jobs if j[0] not in _FigureHelper.NAMES]:
+        draw()
+    helper.wait()
+    names = sorted(p.name for p in here.iterdir())
+    assert names == ["ee_error.png", "effort.png", "errors.png", "tracking.png"]
+    assert sorted(p.name for p in there.iterdir()) == names  # no temporary file left
+    for n in names:
+        assert (here / n).read_bytes() == (there / n).read_bytes(), n
+
+
+def test_an_error_in_the_figure_child_is_raised_in_the_parent():
+    from uvms.runs.run import _FigureHelper
+
+    def full_disk():
+        raise OSError(28, "No space left on device", "tracking.png")
+
+    helper = _FigureHelper([("tracking.png", full_disk)])
+    with pytest.raises(OSError, match="No space left") as info:
+        helper.wait()
+    assert info.value.filename == "tracking.png"
+
+
+def test_no_figure_child_beside_other_threads():
+    import threading
+
+    from uvms.runs.run import _FigureHelper
+
+    jobs = [(n, lambda: None) for n in ("tracking.png", "errors.png", "effort.png")]
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        helper, left = _FigureHelper.start(jobs)
+        assert helper is None and left == jobs  # a fork would copy this thread's locks
+    finally:
+        release.set()
+        other.join()
+
+
+def test_stop_ends_a_drawing_child_and_leaves_no_temporary_file(tmp_path):
+    import time
+
+    from uvms.io import atomic_write_with
+    from uvms.runs.run import _FigureHelper
+
+    started = tmp_path / "started"
+    target = tmp_path / "tracking.png"
+
+    def write(tmp):
+        Path(tmp).write_bytes(b"half a figure")
+        started.write_text("drawing")
+        while True:  # a figure that never ends; stop() must end it
+            time.sleep(0.05)
+
+    helper = _FigureHelper([("tracking.png", lambda: atomic_write_with(target, write))])
+    deadline = time.monotonic() + 60
+    while not started.exists():  # synchronise on the file the child wrote
+        assert time.monotonic() < deadline, "the child never started drawing"
+        time.sleep(0.01)
+    helper.stop()
+    assert not helper._proc.is_alive()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["started"]  # no .tracking.png.* left
