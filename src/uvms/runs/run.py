@@ -606,6 +606,9 @@ class _FigureHelper:
             or threading.current_thread() is not threading.main_thread()
         ):
             return None, jobs
+        from ..plotting.figures import preload
+
+        preload()  # once, here: the child inherits it
         return cls(mine), [j for j in jobs if j[0] not in cls.NAMES]
 
     def wait(self) -> None:
