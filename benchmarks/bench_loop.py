@@ -20,8 +20,10 @@ Prints, in one run on one machine:
 * time to result: ``uvms run paper-sim`` end to end in a fresh process
   (``--no-figures`` and with figures, kernels cached; and once with an empty
   ``NUMBA_CACHE_DIR``, i.e. a first run on a fresh install), ``uvms list`` and
-  ``uvms --help``, as medians of repeated runs; and the per-run overhead of
-  a 2-s sweep run beyond its loop (the sweep's own task, in one process).
+  ``uvms --help``, as medians of repeated runs (with Python's bytecode cached
+  as an installed package has it; ``--no-bytecode``: as the environment says);
+  and the per-run overhead of a 2-s sweep run beyond its loop (the sweep's own
+  task, in one process).
 
 Every rate is given by wall time and by CPU time (``time.process_time``):
 the machine may be shared, so the load average is printed too.
@@ -29,6 +31,7 @@ the machine may be shared, so the load average is printed too.
     pip install -e ".[bench]"     # mujoco
     python benchmarks/bench_loop.py [--repeats 3] [--scenario paper-sim]
     python benchmarks/bench_loop.py --only time-to-result [--cli-repeats 5] [--no-cold]
+                                    [--no-bytecode]
 """
 
 from __future__ import annotations
@@ -312,18 +315,31 @@ def _median(rows) -> tuple[float, float]:
     return float(np.median([r[0] for r in rows])), float(np.median([r[1] for r in rows]))
 
 
-def time_to_result(scenario: str, repeats: int, cold: bool) -> dict:
+def child_env(tmp: str, bytecode: bool) -> dict:
+    """The environment of the timed processes. ``bytecode``: Python's compiled modules
+    cached (in ``tmp``, not beside the sources) as a pip install has them, even where
+    ``PYTHONDONTWRITEBYTECODE`` is set: without it every start compiles uvms's ~80
+    modules from source again (about 0.15 s CPU measured)."""
+    env = dict(os.environ)
+    if bytecode:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = f"{tmp}/pycache"
+    return env
+
+
+def time_to_result(scenario: str, repeats: int, cold: bool, bytecode: bool = True) -> dict:
     """Medians (wall, CPU) of end-to-end CLI commands, and one cold-cache run."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
+        env = child_env(tmp, bytecode)
         run = ["run", scenario, "--out", f"{tmp}/r", "--overwrite", "--quiet"]
-        cli_time([*run, "--no-figures"])  # the kernels cached before the cached rows
-        out["help"] = _median([cli_time(["--help"]) for _ in range(repeats)])
-        out["list"] = _median([cli_time(["list"]) for _ in range(repeats)])
-        out["run"] = _median([cli_time([*run, "--no-figures"]) for _ in range(repeats)])
-        out["run_figures"] = _median([cli_time(run) for _ in range(repeats)])
+        cli_time(run, env=env)  # the kernels (and bytecode) cached before the cached rows
+        out["help"] = _median([cli_time(["--help"], env=env) for _ in range(repeats)])
+        out["list"] = _median([cli_time(["list"], env=env) for _ in range(repeats)])
+        out["run"] = _median([cli_time([*run, "--no-figures"], env=env) for _ in range(repeats)])
+        out["run_figures"] = _median([cli_time(run, env=env) for _ in range(repeats)])
         if cold:  # a fresh install: numba's cache empty
-            env = dict(os.environ, NUMBA_CACHE_DIR=f"{tmp}/numba-cache")
+            env = dict(env, NUMBA_CACHE_DIR=f"{tmp}/numba-cache")
             out["cold"] = cli_time([*run, "--no-figures"], env=env)
     return out
 
@@ -365,10 +381,11 @@ def sweep_overhead(scenario: str, n: int) -> tuple[float, float, float]:
 
 
 def print_time_to_result(args) -> None:
-    tr = time_to_result(args.scenario, args.cli_repeats, not args.no_cold)
+    tr = time_to_result(args.scenario, args.cli_repeats, not args.no_cold, not args.no_bytecode)
     load = "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
-    print(f"time to result (fresh processes, median of {args.cli_repeats}; wall s (CPU s)), "
-          f"{load}:")  # fmt: skip
+    pyc = "no bytecode cache" if args.no_bytecode else "bytecode cached as installed"
+    print(f"time to result (fresh processes, median of {args.cli_repeats}; wall s (CPU s, "
+          f"children included); {pyc}), {load}:")  # fmt: skip
     for key, label in (("help", "uvms --help"), ("list", "uvms list"),
                        ("run", f"uvms run {args.scenario} --no-figures, kernels cached"),
                        ("run_figures", f"uvms run {args.scenario} (figures), kernels cached"),
@@ -392,6 +409,9 @@ def main() -> None:
     ap.add_argument("--cli-repeats", type=int, default=5, help="fresh processes per CLI row")
     ap.add_argument("--sweep-runs", type=int, default=10, help="2-s runs for the sweep row")
     ap.add_argument("--no-cold", action="store_true", help="skip the empty-cache first run")
+    ap.add_argument("--no-bytecode", action="store_true",
+                    help="time-to-result rows with no bytecode cache (with "
+                         "PYTHONDONTWRITEBYTECODE, each start compiles sources)")  # fmt: skip
     ap.add_argument("--only", choices=["time-to-result"], help="print only these rows")
     args = ap.parse_args()
     if args.stages_only:
