@@ -37,12 +37,6 @@ def _plt():
     return plt
 
 
-def preload() -> None:
-    """Import matplotlib (Agg) now, so that processes forked later share it (about 0.45 s
-    CPU saved per forked figure process) instead of each importing it again."""
-    _plt()
-
-
 def _grid(plt, n: int, title: str):
     cols = 3
     rows = int(np.ceil(n / cols))

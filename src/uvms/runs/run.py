@@ -15,6 +15,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
+import sys
 import threading
 import warnings
 from collections.abc import Callable
@@ -569,6 +570,8 @@ class _FigureHelper:
     """Figures drawn in a forked child process, on a second core, while this process writes
     the trajectory, metrics and the other figures: matplotlib spends about 0.5 s CPU per
     3 × 3 grid figure in its own Python code (ticks, text layout), not in the lines.
+    matplotlib is not imported before the fork: each process imports it (0.45 s CPU
+    more in all) so that the child's import runs beside this process's file writing.
 
     The child draws :attr:`NAMES` (written atomically like every figure) and reports
     success or its exception through a pipe; :meth:`wait` re-raises that exception here.
@@ -576,7 +579,8 @@ class _FigureHelper:
     with SIGTERM, which it turns into an exception, so no temporary file is left.
     """
 
-    #: the figures the child draws (about half of a run's figure time)
+    #: the figures the child draws: with its own matplotlib import (0.45 s CPU, beside this
+    #: process's trajectory and metrics files) about half the figure time of a run
     NAMES = ("tracking.png", "errors.png")
 
     def __init__(self, jobs: list):
@@ -592,23 +596,19 @@ class _FigureHelper:
     @classmethod
     def start(cls, jobs: list) -> tuple[_FigureHelper | None, list]:
         """``(helper, the jobs left to this process)``; no helper (all jobs left here) on
-        one core, without ``fork``, or if this process runs other threads (a fork copies
-        only this one, and their locks with it)."""
-        import multiprocessing
-
+        one core, off Linux (macOS's system libraries are not safe to fork; Windows has no
+        ``fork``), or if this process runs other threads (a fork copies only this one, and
+        whatever locks the others held)."""
         mine = [j for j in jobs if j[0] in cls.NAMES]
         if (
             not mine
             or len(mine) == len(jobs)
             or (os.cpu_count() or 1) < 2
-            or "fork" not in multiprocessing.get_all_start_methods()
+            or not sys.platform.startswith("linux")
             or threading.active_count() > 1
             or threading.current_thread() is not threading.main_thread()
         ):
             return None, jobs
-        from ..plotting.figures import preload
-
-        preload()  # once, here: the child inherits it
         return cls(mine), [j for j in jobs if j[0] not in cls.NAMES]
 
     def wait(self) -> None:
