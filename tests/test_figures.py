@@ -234,3 +234,17 @@ def test_stop_ends_a_drawing_child_and_leaves_no_temporary_file(tmp_path):
     helper.stop()
     assert not helper._proc.is_alive()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["started"]  # no .tracking.png.* left
+
+
+def test_no_figure_child_when_no_core_is_free(monkeypatch):
+    from uvms.runs import run
+
+    monkeypatch.setattr(run.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(run.os, "getloadavg", lambda: (1.6, 1.0, 1.0))  # another job running
+    assert not run._free_core()
+    monkeypatch.setattr(run.os, "getloadavg", lambda: (1.2, 1.0, 1.0))  # this process alone
+    assert run._free_core()
+    monkeypatch.setattr(run.os, "cpu_count", lambda: 1)
+    assert not run._free_core()
+    jobs = [(n, lambda: None) for n in ("tracking.png", "errors.png", "effort.png")]
+    assert run._FigureHelper.start(jobs) == (None, jobs)

@@ -596,14 +596,15 @@ class _FigureHelper:
     @classmethod
     def start(cls, jobs: list) -> tuple[_FigureHelper | None, list]:
         """``(helper, the jobs left to this process)``; no helper (all jobs left here) on
-        one core, off Linux (macOS's system libraries are not safe to fork; Windows has no
-        ``fork``), or if this process runs other threads (a fork copies only this one, and
-        whatever locks the others held)."""
+        one core or when no core is free (see :func:`_free_core`), off Linux (macOS's
+        system libraries are not safe to fork; Windows has no ``fork``), or if this process
+        runs other threads (a fork copies only this one, and whatever locks the others held).
+        """
         mine = [j for j in jobs if j[0] in cls.NAMES]
         if (
             not mine
             or len(mine) == len(jobs)
-            or (os.cpu_count() or 1) < 2
+            or not _free_core()
             or not sys.platform.startswith("linux")
             or threading.active_count() > 1
             or threading.current_thread() is not threading.main_thread()
@@ -629,6 +630,19 @@ class _FigureHelper:
         if self._proc.is_alive():
             self._proc.terminate()
         self._proc.join()
+
+
+def _free_core() -> bool:
+    """Whether a core is idle besides this process: a load average (1 min) below the core
+    count less one half (this process counts about one). On a machine busy with other
+    jobs the figure child wins no wall time and costs CPU (measured on 2 cores at load
+    3.6-4: 7.5-8.3 s CPU with it, 6.2-7.7 s without, no faster)."""
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not available on this platform
+        return cores >= 2
+    return cores >= 2 and load < cores - 0.5
 
 
 def _draw_in_child(jobs: list, reply) -> None:
