@@ -37,9 +37,15 @@ SENS_POOL = 1
 #: the scaled pool sensors on all nine DOFs (:mod:`uvms.sensing.scaled`): the pool
 #: kernel on nine channels, then ξ = Jᵀ(ψ_meas) ζ̇
 SENS_SCALED = 2
+#: the sensors of an ROV-borne arm (:mod:`uvms.sensing.rov`): depth, AHRS, gyro, DVL with
+#: inertial aiding and dead reckoning, joint encoders, each at its own rate
+SENS_ROV = 3
 ACT_DIRECT = 0
 ACT_POOL = 1
-#: run_steps status: the pool sensors need their next noise block (drawn in Python)
+#: the model file's thrusters and drives (:mod:`uvms.actuation.model_stage`): allocation,
+#: thruster lag and deadband, optionally PWM through the thrust curves and their dynamics
+ACT_MODEL = 2
+#: run_steps status: the pool or ROV sensors need their next noise block (drawn in Python)
 NEED_REFILL = -2
 
 #: step status codes, as :func:`uvms.model.kernels.advance` returns them
@@ -262,6 +268,132 @@ def direct_arrays() -> PoolActuationArrays:
                                f0, empty_lsq(), empty_lsq())  # fmt: skip
 
 
+class RovSensingArrays(NamedTuple):
+    """What :func:`uvms.sensing.rov.rov_measure` works on (copied from and back to the state).
+
+    ``ri`` = [started, dvl_seen, enc_seen, cursor, inertial, nv]: the stage has delivered
+    its first sample, the DVL and encoder update counts already used, the next unread entry
+    of ``noise``, DVL aiding (1 inertial, 0 hold) and the vehicle DOFs (6 or 4).
+    ``rf`` = [T s, noise_scale, dvl_gain, accel_noise m/s²/√Hz, joint cutoff Hz, dvl_t s,
+    q_prev_t s]. Per sensor c (depth, attitude, gyro, dvl, encoders, in that order):
+    ``c_kind`` 0 reads ζ, 1 reads ξ; its components are ``c_idx[c_start[c]:c_start[c+1]]``
+    (indices in ζ or ξ) with ``c_sigma`` (noise-scaled σ), ``c_a`` (Gauss–Markov pole),
+    ``c_err`` (error state) and ``c_held`` (held reading) per component; ``c_period`` s,
+    ``c_res`` output step, ``c_corr`` correlation time s, ``c_prop`` noise-scaled
+    proportional error, ``c_last`` last update instant and ``c_updates`` update count per
+    sensor. ``noise`` the block of standard normals drawn by the stage's generator (read
+    in order from ``ri[3]``); ``pos_xy``, ``xi_prev``, ``v_est``, ``q_prev``, ``qd_est``,
+    ``joint_idx`` the dead-reckoning, aiding and joint-rate state; ``zm``, ``xm`` the
+    measured ζ, ξ (out, holding readings between updates).
+    """
+
+    ri: np.ndarray
+    rf: np.ndarray
+    c_kind: np.ndarray
+    c_start: np.ndarray
+    c_idx: np.ndarray
+    c_sigma: np.ndarray
+    c_a: np.ndarray
+    c_err: np.ndarray
+    c_held: np.ndarray
+    c_period: np.ndarray
+    c_res: np.ndarray
+    c_corr: np.ndarray
+    c_prop: np.ndarray
+    c_last: np.ndarray
+    c_updates: np.ndarray
+    noise: np.ndarray
+    pos_xy: np.ndarray
+    xi_prev: np.ndarray
+    v_est: np.ndarray
+    q_prev: np.ndarray
+    qd_est: np.ndarray
+    joint_idx: np.ndarray
+    zm: np.ndarray
+    xm: np.ndarray
+
+
+ROV_I_STARTED, ROV_I_DVL_SEEN, ROV_I_ENC_SEEN, ROV_I_CURSOR, ROV_I_INERTIAL, ROV_I_NV = range(6)
+ROV_F_T, ROV_F_NOISE, ROV_F_DVL_GAIN, ROV_F_ACCEL, ROV_F_CUTOFF, ROV_F_DVL_T, ROV_F_Q_T = range(7)
+
+
+def no_rov_arrays(n: int) -> RovSensingArrays:
+    """Placeholder ROV sensing arrays (same types) for every other sensing code."""
+    i0 = np.zeros(0, dtype=np.int64)
+    f0 = np.zeros(0)
+    return RovSensingArrays(np.zeros(6, dtype=np.int64), np.zeros(7), i0, np.zeros(1, np.int64),
+                            i0, f0, f0, f0, f0, f0, f0, f0, f0, i0, i0, f0, np.zeros(2), f0,
+                            np.zeros(3), f0, f0, i0, np.zeros(n), np.zeros(n))  # fmt: skip
+
+
+class ModelActuationArrays(NamedTuple):
+    """What :func:`uvms.actuation.model_stage.model_apply` works on (flat: no nested tuple).
+
+    ``mi`` = [anti_windup, pwm_mode, lsq, nvv] (:data:`MOD_I_ANTI_WINDUP`, ...): ``lsq`` the
+    bounded-LSQ allocator (its reduced problem in the ``lsq_*`` fields, as
+    :class:`LSQArrays`), else the clipped pseudo-inverse ``B_pinv`` within
+    ``p_lo``..``p_hi``; ``B`` (nvv, n_thr); ``f_min``, ``f_max`` the thrust limits, N;
+    ``decay``, ``mean``, ``deadband`` the first-order lag and deadband of each thruster
+    (:class:`~uvms.actuation.thrusters.ThrusterDynamics`) and ``thrust`` its state, N;
+    ``torque_limit`` the drives', N·m or N. PWM: thruster j with ``has_curve[j]`` has the
+    curve ``cv_grid``/``cv_table`` [``cv_start[j]``:``cv_start[j+1]``] (µs, N at the
+    battery voltage) and, if ``lag_nx[j]`` > 0, the exact ZOH thrust dynamics
+    ``lag_phi[j]``, ``lag_gamma[j]``, ``lag_c[j]``, ``lag_d[j]`` with state ``lag_x[j]``
+    (:class:`~uvms.actuation.pwm.LinearThrustDynamics`). Outputs: ``f`` thrust (N),
+    ``pwm`` pulse widths (µs, NaN for a plain thruster), ``deficit`` (nvv,).
+    """
+
+    mi: np.ndarray
+    B: np.ndarray
+    B_pinv: np.ndarray
+    p_lo: np.ndarray
+    p_hi: np.ndarray
+    f_min: np.ndarray
+    f_max: np.ndarray
+    lsq_B: np.ndarray
+    lsq_A: np.ndarray
+    lsq_w: np.ndarray
+    lsq_P: np.ndarray
+    lsq_eps: np.ndarray
+    lsq_lo: np.ndarray
+    lsq_hi: np.ndarray
+    lsq_group: np.ndarray
+    lsq_tol: np.ndarray
+    lsq_maxit: np.ndarray
+    decay: np.ndarray
+    mean: np.ndarray
+    deadband: np.ndarray
+    thrust: np.ndarray
+    torque_limit: np.ndarray
+    has_curve: np.ndarray
+    cv_start: np.ndarray
+    cv_grid: np.ndarray
+    cv_table: np.ndarray
+    lag_nx: np.ndarray
+    lag_phi: np.ndarray
+    lag_gamma: np.ndarray
+    lag_c: np.ndarray
+    lag_d: np.ndarray
+    lag_x: np.ndarray
+    f: np.ndarray
+    pwm: np.ndarray
+    deficit: np.ndarray
+
+
+MOD_I_ANTI_WINDUP, MOD_I_PWM, MOD_I_LSQ, MOD_I_NVV = range(4)
+
+
+def no_model_arrays() -> ModelActuationArrays:
+    """Placeholder model actuation arrays (same types) for every other actuation code."""
+    i0 = np.zeros(0, dtype=np.int64)
+    f0 = np.zeros(0)
+    m0 = np.zeros((0, 0))
+    return ModelActuationArrays(np.zeros(4, dtype=np.int64), m0, m0, f0, f0, f0, f0, m0, m0, f0,
+                                m0, f0, f0, f0, i0, np.zeros(1), np.zeros(1, np.int64), f0, f0,
+                                f0, f0, f0, i0, np.zeros(1, np.int64), f0, f0, i0,
+                                np.zeros((0, 0, 0)), m0, m0, f0, m0, f0, f0, f0)  # fmt: skip
+
+
 class PlantArgs(NamedTuple):
     """The plant step: integrator code, substeps, packed plant (``UVMS.packed``), limit."""
 
@@ -335,13 +467,39 @@ def controller_model(controller, plant) -> tuple[np.ndarray, np.ndarray]:
 
 
 class SensingArgs(NamedTuple):
+    """A sensing code and its arrays: ``arrays`` those of the pool kinds (placeholders
+    otherwise), ``rov`` those of :data:`SENS_ROV` (placeholders otherwise)."""
+
     code: int
     arrays: PoolSensingArrays
+    rov: RovSensingArrays
 
 
 class ActuationArgs(NamedTuple):
+    """An actuation code and its arrays: ``arrays`` those of :data:`ACT_POOL`
+    (placeholders otherwise), ``model`` those of :data:`ACT_MODEL` (placeholders otherwise)."""
+
     code: int
     arrays: PoolActuationArrays
+    model: ModelActuationArrays
+
+
+def sensing_args(code: int, arrays, n: int) -> SensingArgs:
+    """The :class:`SensingArgs` of a stage whose ``compiled_arrays`` gave ``arrays``
+    (None for :data:`SENS_PERFECT`), with placeholders in the other slot."""
+    if isinstance(arrays, RovSensingArrays):
+        return SensingArgs(code, perfect_arrays(n), arrays)
+    pool = perfect_arrays(n) if arrays is None else PoolSensingArrays(*arrays)
+    return SensingArgs(code, pool, no_rov_arrays(n))
+
+
+def actuation_args(code: int, arrays) -> ActuationArgs:
+    """The :class:`ActuationArgs` of a stage whose ``compiled_arrays`` gave ``arrays``
+    (None for :data:`ACT_DIRECT`), with placeholders in the other slot."""
+    if isinstance(arrays, ModelActuationArrays):
+        return ActuationArgs(code, direct_arrays(), arrays)
+    pool = direct_arrays() if arrays is None else PoolActuationArrays(*arrays)
+    return ActuationArgs(code, pool, no_model_arrays())
 
 
 def compiled_forms(controller, actuation, sensing):

@@ -45,12 +45,31 @@ import math
 from dataclasses import dataclass, field
 from typing import Annotated, Literal
 
+import numba as nb
 import numpy as np
 from pydantic import Field
 
 from .._checks import positive
 from ..errors import ConfigError, PhysicsError, ShapeError
 from ..framework.config import NonNegFloat, PosFloat, Strict
+from ..framework.forms import (
+    ROV_F_ACCEL,
+    ROV_F_CUTOFF,
+    ROV_F_DVL_GAIN,
+    ROV_F_DVL_T,
+    ROV_F_NOISE,
+    ROV_F_Q_T,
+    ROV_F_T,
+    ROV_I_CURSOR,
+    ROV_I_DVL_SEEN,
+    ROV_I_ENC_SEEN,
+    ROV_I_INERTIAL,
+    ROV_I_NV,
+    ROV_I_STARTED,
+    SENS_ROV,
+    RovSensingArrays,
+    plain_form,
+)
 from ..framework.specs import SensingSpec
 from .base import Sensing
 
@@ -65,6 +84,10 @@ __all__ = [
 
 _DEG = math.pi / 180.0
 _MG = 9.80665e-3
+#: the sensors in the order they are read (and draw their noise) at each sample
+_ORDER = ("depth", "attitude", "gyro", "dvl", "encoders")
+#: standard normals per noise block of the compiled loop (about 4,000 BlueROV2 samples)
+NOISE_BLOCK = 1 << 16
 
 
 def _pos(name, v, allow_zero=False):
@@ -275,6 +298,72 @@ class RovSensing(Sensing):
         """Fresh readings delivered so far, per sensor."""
         return {k: c.updates for k, c in state.channels.items()}
 
+    # --- the compiled loop's form ------------------------------------------------------
+
+    def compiled_form(self):
+        """The form for :mod:`uvms.sim.compiled` (:data:`SENS_ROV`), or None for a
+        subclass that overrides ``measure`` (it runs in the Python loop)."""
+        if type(self).measure is not RovSensing.measure or list(self._layout) != list(_ORDER):
+            return None
+        return plain_form(SENS_ROV)
+
+    def compiled_arrays(self, state: RovSensingState) -> RovSensingArrays:
+        """Copies of ``state`` that :func:`rov_measure` works on (written back by
+        :meth:`compiled_done`); the first noise block is drawn here."""
+        ch = [state.channels[k] for k in _ORDER]
+        sizes = [c.idx.size for c in ch]
+        start = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+
+        def cat(get):
+            return np.concatenate([np.asarray(get(c), float) for c in ch])
+
+        nv = self.nv
+        ri = np.array([int(state.started), state._dvl_seen, state._enc_seen, 0,
+                       int(self.dvl_aiding == "inertial"), nv], dtype=np.int64)  # fmt: skip
+        rf = np.array([self.T, self.noise_scale, self.dvl_gain, self.accel_noise,
+                       self.joint_cutoff, state.dvl_t, state.q_prev_t])  # fmt: skip
+        zeta_kind = np.array([int(self._layout[k][0] == "xi") for k in _ORDER], dtype=np.int64)
+        return RovSensingArrays(
+            ri=ri, rf=rf, c_kind=zeta_kind, c_start=start,
+            c_idx=np.concatenate([c.idx for c in ch]).astype(np.int64),
+            c_sigma=cat(lambda c: c.sigma), c_a=cat(lambda c: c.a), c_err=cat(lambda c: c.err),
+            c_held=cat(lambda c: c.held), c_period=np.array([c.period for c in ch]),
+            c_res=np.array([c.spec.resolution for c in ch], float),
+            c_corr=np.array([c.spec.corr_time for c in ch], float),
+            c_prop=np.array([self.noise_scale * c.spec.proportional for c in ch], float),
+            c_last=np.array([c.last_n for c in ch], dtype=np.int64),
+            c_updates=np.array([c.updates for c in ch], dtype=np.int64),
+            noise=state.rng.standard_normal(NOISE_BLOCK),
+            pos_xy=np.array(state.pos_xy, float), xi_prev=np.array(state.xi_prev_true, float),
+            v_est=np.array(state.v_est, float), q_prev=np.array(state.q_prev, float),
+            qd_est=np.array(state.qd_est, float), joint_idx=self.joint_idx.astype(np.int64),
+            zm=np.array(state.zeta, float), xm=np.array(state.xi, float),
+        )  # fmt: skip
+
+    def compiled_refill(self, state: RovSensingState, arrays: RovSensingArrays, k: int):
+        """The unread noise followed by the next block from the stage's generator: the
+        normals are read in the order the Python loop draws them."""
+        cur = int(arrays.ri[ROV_I_CURSOR])
+        noise = np.concatenate([arrays.noise[cur:], state.rng.standard_normal(NOISE_BLOCK)])
+        arrays.ri[ROV_I_CURSOR] = 0
+        return arrays._replace(noise=noise)
+
+    def compiled_done(self, state: RovSensingState, a: RovSensingArrays) -> None:
+        """Write the compiled loop's sensor state back into ``state`` (as ``measure`` left it).
+
+        The generator has drawn ahead by the unread part of the last block."""
+        for i, name in enumerate(_ORDER):
+            c = state.channels[name]
+            sl = slice(int(a.c_start[i]), int(a.c_start[i + 1]))
+            c.err, c.held = a.c_err[sl].copy(), a.c_held[sl].copy()
+            c.last_n, c.updates = int(a.c_last[i]), int(a.c_updates[i])
+        state.started = bool(a.ri[ROV_I_STARTED])
+        state._dvl_seen, state._enc_seen = int(a.ri[ROV_I_DVL_SEEN]), int(a.ri[ROV_I_ENC_SEEN])
+        state.dvl_t, state.q_prev_t = float(a.rf[ROV_F_DVL_T]), float(a.rf[ROV_F_Q_T])
+        state.pos_xy, state.xi_prev_true = a.pos_xy.copy(), a.xi_prev.copy()
+        state.v_est, state.q_prev, state.qd_est = a.v_est.copy(), a.q_prev.copy(), a.qd_est.copy()
+        state.zeta[:], state.xi[:] = a.zm, a.xm
+
     # --- one sample --------------------------------------------------------------------
 
     def _read(self, st: RovSensingState, name: str, k: int, true: np.ndarray) -> bool:
@@ -392,6 +481,137 @@ class RovSensing(Sensing):
         )
 
 
+# --- the compiled twin of RovSensing.measure ----------------------------------------------
+
+
+@nb.njit(cache=True)
+def rov_measure(k, zeta, xi, a):
+    """:meth:`RovSensing.measure` at sample k for the compiled loop, in place in ``a``
+    (:class:`~uvms.framework.forms.RovSensingArrays`): ``a.zm``, ``a.xm`` are the
+    measured ζ, ξ. The same operations in the same order, reading the standard normals
+    from ``a.noise`` in the order the Python stage draws them from its generator.
+
+    Returns False, doing nothing, if the block lacks the normals sample k needs (the
+    caller draws more and calls again).
+    """
+    ri, rf = a.ri, a.rf
+    T = rf[ROV_F_T]
+    ns = len(a.c_period)
+    # the normals this sample reads: one per component of each sensor due, 3 accelerometers
+    need = 0
+    for c in range(ns):
+        m = a.c_start[c + 1] - a.c_start[c]
+        if m > 0 and math.floor(k * T / a.c_period[c] + 1e-9) != a.c_last[c]:
+            need += m
+    inertial = ri[ROV_I_INERTIAL] != 0
+    if ri[ROV_I_STARTED] != 0 and inertial:
+        need += 3
+    cur = ri[ROV_I_CURSOR]
+    if cur + need > a.noise.shape[0]:
+        return False
+    zm, xm, noise = a.zm, a.xm, a.noise
+    for c in range(ns):
+        s0, s1 = a.c_start[c], a.c_start[c + 1]
+        if s1 == s0:
+            continue
+        n_k = math.floor(k * T / a.c_period[c] + 1e-9)
+        if n_k == a.c_last[c]:
+            continue
+        a.c_last[c] = n_k
+        a.c_updates[c] += 1
+        true = xi if a.c_kind[c] == 1 else zeta
+        res = a.c_res[c]
+        for i in range(s0, s1):
+            x = true[a.c_idx[i]]
+            w = noise[cur]
+            cur += 1
+            sig = a.c_sigma[i]
+            if a.c_prop[c] > 0:
+                sig = math.sqrt(sig**2 + (a.c_prop[c] * x) ** 2)
+            if a.c_corr[c] > 0:
+                if a.c_updates[c] == 1:
+                    a.c_err[i] = sig * w
+                else:
+                    ai = a.c_a[i]
+                    a.c_err[i] = ai * a.c_err[i] + math.sqrt(1.0 - ai**2) * sig * w
+                y = x + a.c_err[i]
+            else:
+                y = x + sig * w
+            if res > 0:
+                y = np.rint(y / res) * res
+            a.c_held[i] = y
+            if a.c_kind[c] == 1:
+                xm[a.c_idx[i]] = y
+            else:
+                zm[a.c_idx[i]] = y
+    t = k * T
+    d0 = a.c_start[3]  # the DVL's held reading: c_held[d0 : d0 + 3]
+    v = a.v_est
+    if ri[ROV_I_STARTED] == 0:
+        for i in range(3):
+            v[i] = a.c_held[d0 + i]
+        a.pos_xy[0] = zeta[0]
+        a.pos_xy[1] = zeta[1]
+        rf[ROV_F_DVL_T] = t
+        a.xi_prev[:] = xi
+        for i in range(a.joint_idx.shape[0]):
+            a.q_prev[i] = zm[a.joint_idx[i]]
+        rf[ROV_F_Q_T] = t
+        ri[ROV_I_DVL_SEEN] = a.c_updates[3]
+        ri[ROV_I_ENC_SEEN] = a.c_updates[4]
+        ri[ROV_I_STARTED] = 1
+    else:
+        if inertial:
+            s_acc = rf[ROV_F_NOISE] * rf[ROV_F_ACCEL] * math.sqrt(0.5 / T)
+            for i in range(3):
+                acc = (xi[i] - a.xi_prev[i]) / T
+                acc = acc + s_acc * noise[cur]
+                cur += 1
+                v[i] = v[i] + acc * T
+        a.xi_prev[:] = xi
+        if a.c_updates[3] != ri[ROV_I_DVL_SEEN]:  # a fresh ping this sample
+            ri[ROV_I_DVL_SEEN] = a.c_updates[3]
+            g = rf[ROV_F_DVL_GAIN]
+            for i in range(3):
+                h = a.c_held[d0 + i]
+                v[i] = v[i] + g * (h - v[i]) if inertial else h
+            # dead reckoning over the time since the previous ping, measured attitude
+            dt = t - rf[ROV_F_DVL_T]
+            if ri[ROV_I_NV] == 6:
+                phi, th, psi = zm[3], zm[4], zm[5]
+            else:
+                phi, th, psi = 0.0, 0.0, zm[3]
+            cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th)
+            cp, sp = math.cos(psi), math.sin(psi)
+            h0, h1, h2 = a.c_held[d0], a.c_held[d0 + 1], a.c_held[d0 + 2]
+            nx = cp * ct * h0 + (-sp * cf + cp * st * sf) * h1 + (sp * sf + cp * cf * st) * h2
+            ny = sp * ct * h0 + (cp * cf + sf * st * sp) * h1 + (-cp * sf + st * sp * cf) * h2
+            a.pos_xy[0] = a.pos_xy[0] + dt * nx
+            a.pos_xy[1] = a.pos_xy[1] + dt * ny
+            rf[ROV_F_DVL_T] = t
+    ri[ROV_I_CURSOR] = cur
+    for i in range(3):
+        xm[i] = v[i]
+    zm[0] = a.pos_xy[0]
+    zm[1] = a.pos_xy[1]
+    # joint rates: filtered difference at the encoder rate, held in between
+    nj = a.joint_idx.shape[0]
+    if nj > 0 and a.c_updates[4] != ri[ROV_I_ENC_SEEN]:
+        ri[ROV_I_ENC_SEEN] = a.c_updates[4]
+        dt = t - rf[ROV_F_Q_T]
+        if dt > 0:
+            al = math.exp(-2.0 * math.pi * rf[ROV_F_CUTOFF] * dt)
+            for i in range(nj):
+                d = (zm[a.joint_idx[i]] - a.q_prev[i]) / dt
+                a.qd_est[i] = al * a.qd_est[i] + (1.0 - al) * d
+        for i in range(nj):
+            a.q_prev[i] = zm[a.joint_idx[i]]
+        rf[ROV_F_Q_T] = t
+    for i in range(nj):
+        xm[a.joint_idx[i]] = a.qd_est[i]
+    return True
+
+
 # --- scenario table ----------------------------------------------------------------------
 
 _SENSOR_KEYS = ("depth", "attitude", "gyro", "dvl", "encoders")
@@ -481,4 +701,5 @@ SPEC = SensingSpec(
     config=RovSensingConfig,
     build=build,
     summary="depth, AHRS, gyro, DVL and joint encoders of an ROV, for any plant",
+    compiled_code=SENS_ROV,
 )

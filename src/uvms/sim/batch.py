@@ -58,11 +58,12 @@ def batchable(controller, actuation=None, sensing=None) -> bool:
 @nb.njit(cache=True, parallel=True)
 def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
                  t_grid, every, full, logs, full_zeta, ccode, cib, cfb, cst, mib, mfb, k_stop,
-                 status, sen, act, lsq, ch):  # fmt: skip
+                 status, sen, rov, act, lsq, model, ch):  # fmt: skip
     """:func:`uvms.sim.compiled.run_steps` of every active run r (arrays indexed [r]).
 
     ``act`` is the direct actuation's placeholder arrays without their two LSQ
-    tuples, ``lsq`` one of those: a parallel loop takes no nested tuple argument.
+    tuples, ``lsq`` one of those: a parallel loop takes no nested tuple argument;
+    ``rov`` and ``model`` the (flat) placeholders of the ROV sensing and model actuation.
     """
     for r in nb.prange(zeta.shape[0]):
         if active[r]:
@@ -73,10 +74,11 @@ def _batch_steps(k0, k1, plant, active, zeta, xi, tau_fb, done, ref_c, dist_c, c
                 compiled.LogArrays(every, full, logs[0][r], logs[1][r], logs[2][r], logs[3][r],
                                    logs[4][r], logs[5][r], full_zeta[r], ch, ch, ch),
                 compiled.ControllerArgs(ccode, cib[r], cfb[r], cst[r], mib[r], mfb[r]),
-                compiled.SensingArgs(compiled.SENS_PERFECT, sen),
+                compiled.SensingArgs(compiled.SENS_PERFECT, sen, rov),
                 compiled.ActuationArgs(compiled.ACT_DIRECT, compiled.PoolActuationArrays(
                     act[0], act[1], act[2], act[3], act[4], act[5], act[6], act[7], act[8],
-                    act[9], act[10], act[11], act[12], act[13], act[14], act[15], lsq, lsq)),
+                    act[9], act[10], act[11], act[12], act[13], act[14], act[15], lsq, lsq),
+                    model),
             )  # fmt: skip
 
 
@@ -224,8 +226,8 @@ def simulate_batch(
         _batch_steps(
             c0, c1, plant_args, active, zeta, xi, tau_fb, done, ref_c, dist_c, c0, periods,
             t_grid, log_every, full, log_arrays, full_zeta, forms[0][0], cib, cfb, cst, mib, mfb,
-            k_stop, status, compiled.perfect_arrays(n), act_direct[:16], act_direct.lsq,
-            np.zeros((0, 0)),
+            k_stop, status, compiled.perfect_arrays(n), compiled.no_rov_arrays(n),
+            act_direct[:16], act_direct.lsq, compiled.no_model_arrays(), np.zeros((0, 0)),
         )  # fmt: skip
         for i in np.flatnonzero(active & (status != 0)):
             active[i] = False

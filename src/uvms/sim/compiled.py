@@ -39,10 +39,23 @@ receives the command; it is also τ(k−1)) or ``ACT_POOL`` (Section III.D:
 filter, sign compensator, pseudo-inverse allocation with a thruster failure
 switch, drive clamp, anti-windup; :func:`uvms.actuation.pool._apply_pinv`, or
 with the bounded-LSQ allocator :func:`uvms.actuation.pool._apply_lsq`).
+``SENS_ROV`` (the sensors of an ROV-borne arm, :func:`uvms.sensing.rov.rov_measure`:
+depth, AHRS, gyro, DVL and encoders each at its own rate, sample-and-hold, DVL aiding
+and dead reckoning, filtered joint rates; its standard normals are drawn by the stage's
+generator in Python in blocks, read in the order the Python stage draws them, and a block
+that runs short stops the call with ``NEED_REFILL``, as for the pool sensors).
+``ACT_MODEL`` (the model file's thrusters and drives,
+:func:`uvms.actuation.model_stage.model_apply`: bounded-LSQ or clipped pseudo-inverse
+allocation, thruster lag and deadband, drive torque limits, and with PWM thrusters the
+inverse thrust curve to an integer µs, the forward curve and the exact ZOH thrust
+dynamics; its ``pwm`` channel is logged in the ``volts`` slot of :class:`LogArrays`).
 A stage with a compiled form provides ``compiled_arrays(state)`` (the named
-arrays the compiled step works on, :class:`~uvms.framework.forms.PoolSensingArrays`
-or :class:`~uvms.framework.forms.PoolActuationArrays`, sharing the state ``reset`` gave) and
-``compiled_done(state, arrays)`` (writes counters back).
+arrays the compiled step works on, :class:`~uvms.framework.forms.PoolSensingArrays`,
+:class:`~uvms.framework.forms.RovSensingArrays`,
+:class:`~uvms.framework.forms.PoolActuationArrays` or
+:class:`~uvms.framework.forms.ModelActuationArrays`, sharing or copying the state
+``reset`` gave) and ``compiled_done(state, arrays)`` (writes counters and copied state
+back); a sensing stage with noise blocks also ``compiled_refill(state, arrays, k)``.
 
 The loop runs a bounded range of steps per call (the simulator calls it in
 chunks), so Ctrl-C and progress reports still work: a KeyboardInterrupt is
@@ -54,6 +67,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from ..actuation.model_stage import model_apply
 from ..actuation.pool import _apply_lsq, _apply_pinv
 from ..control.ctc import ctc_law
 from ..control.dtde import dtde_law
@@ -72,6 +86,7 @@ from ..framework.forms import (  # noqa: F401
     ACT_I_FAILED,
     ACT_I_FILTER,
     ACT_I_LSQ,
+    ACT_MODEL,
     ACT_POOL,
     CTC_INV_GAIN,
     CTC_K_D,
@@ -99,6 +114,7 @@ from ..framework.forms import (  # noqa: F401
     RUNAWAY,
     SENS_PERFECT,
     SENS_POOL,
+    SENS_ROV,
     SENS_SCALED,
     SMC_C,
     SMC_INV_GAIN,
@@ -121,23 +137,30 @@ from ..framework.forms import (  # noqa: F401
     Form,
     LogArrays,
     LoopState,
+    ModelActuationArrays,
     PlantArgs,
     PoolActuationArrays,
     PoolSensingArrays,
+    RovSensingArrays,
     SensingArgs,
+    actuation_args,
     compiled_forms,
     controller_model,
     direct_arrays,
     dtde_form,
     law_form,
     law_vector,
+    no_model_arrays,
+    no_rov_arrays,
     perfect_arrays,
     plain_form,
+    sensing_args,
     state_array,
     state_vector,
 )
 from ..model import kernels
 from ..sensing.pool import pool_measure
+from ..sensing.rov import rov_measure
 from ..sensing.scaled import body_velocity_from_rates
 
 
@@ -235,6 +258,11 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
                 body_velocity_from_rates(zm, xm)
             zs = zm
             xs = xm
+        elif sens.code == SENS_ROV:
+            if not rov_measure(k, zeta, xi, sens.rov):
+                return k, NEED_REFILL
+            zs = sens.rov.zm
+            xs = sens.rov.xm
         else:  # SENS_PERFECT: the controller sees the true state
             zs = zeta
             xs = xi
@@ -273,6 +301,9 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
                             ai[ACT_I_ANTI_WINDUP] != 0, tau_app, fbk, f_out, volts,
                             deficit)  # fmt: skip
             ta = tau_app
+        elif act.code == ACT_MODEL:
+            model_apply(tau, act.model, tau_app, fbk)
+            ta = tau_app
         else:  # ACT_DIRECT: applied = fed back = commanded
             ta = tau
         if logged:
@@ -284,7 +315,12 @@ def run_steps(k0, k1, plant, state, chunk, log, ctrl, sens, act):
                 log.thrust[r, :] = f_out
                 log.volts[r, :] = volts
                 log.deficit[r, :] = deficit
-        if act.code == ACT_POOL:
+            elif act.code == ACT_MODEL:
+                log.thrust[r, :] = act.model.f
+                if log.volts.shape[1] != 0:  # the pwm channel (µs)
+                    log.volts[r, :] = act.model.pwm
+                log.deficit[r, :] = act.model.deficit
+        if act.code == ACT_POOL or act.code == ACT_MODEL:
             tau_fb[:] = fbk
         else:
             tau_fb[:] = tau

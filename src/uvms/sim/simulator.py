@@ -281,10 +281,13 @@ def simulate(
     if forms is not None:
         fc, fa, fs = (compiled.Form(*f) for f in forms)
         cst = controller.compiled_state(c_state)
-        sen = sensing.compiled_arrays(s_state) if fs.code else compiled.perfect_arrays(n)
-        act = actuation.compiled_arrays(a_state) if fa.code else compiled.direct_arrays()
-        sen, act = compiled.PoolSensingArrays(*sen), compiled.PoolActuationArrays(*act)
-        ch_logs = ch_arrays if fa.code else [np.zeros((0, 0))] * 3
+        sen = sensing.compiled_arrays(s_state) if fs.code else None
+        act = actuation.compiled_arrays(a_state) if fa.code else None
+        sens_args = compiled.sensing_args(fs.code, sen, n)
+        # the loop's three channel slots: thrust, volts (or pwm), wrench deficit
+        none = np.zeros((0, 0))
+        ch_logs = [channels.get("thrust", none), channels.get("volts", channels.get("pwm", none)),
+                   channels.get("wrench_deficit", none)] if fa.code else [none] * 3  # fmt: skip
         sub = report_every if progress is not None else chunk
         done = np.zeros(1, dtype=np.int64)  # steps completed, read after a Ctrl-C
     limit = float(divergence_limit)
@@ -296,7 +299,7 @@ def simulate(
         ctrl_args = compiled.ControllerArgs(
             fc.code, fc.ints, fc.floats, cst, *compiled.controller_model(controller, plant)
         )
-        act_args = compiled.ActuationArgs(fa.code, act)
+        act_args = compiled.actuation_args(fa.code, act)
 
     success, message = True, "completed"
     k_done = n_steps
@@ -326,12 +329,11 @@ def simulate(
                     k_stop, status = compiled.run_steps(
                         k, k1, plant_args, loop_state,
                         compiled.ChunkInputs(c0, ref_c, dist_c, periods, t_grid), logs,
-                        ctrl_args, compiled.SensingArgs(fs.code, sen), act_args,
+                        ctrl_args, sens_args, act_args,
                     )  # fmt: skip
                     if status == compiled.NEED_REFILL:
-                        sen = compiled.PoolSensingArrays(
-                            *sensing.compiled_refill(s_state, sen, k_stop)
-                        )
+                        sen = sensing.compiled_refill(s_state, sen, k_stop)
+                        sens_args = compiled.sensing_args(fs.code, sen, n)
                         k = k_stop
                         continue
                     if status != 0:
