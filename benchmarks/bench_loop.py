@@ -10,11 +10,13 @@ Prints, in one run on one machine:
   from the plant's parameters, rigid (no water, no controller), T = 1 ms,
   after checking that its mass matrix equals ours (``hydrodynamics=False``);
   and the ratio ours / MuJoCo per integrator;
-* the wall time of the 200,000-step pool experiment, and the rate of the
-  4,000-step bluerov2-alpha5 run (10 DOFs, RK4 x 20 substeps);
+* the wall time of the 200,000-step pool experiment, and the rates of the
+  4,000-step bluerov2-alpha5 and bluerov2-alpha5-pwm runs (10 DOFs, RK4 x 20
+  substeps) in the Python and the compiled loop;
 * ``simulate_batch`` throughput with 1 and 2 threads;
 * each stage compiled for issue 19 (CTC, SMC, scaled-pool sensing, held
-  readings, bounded-LSQ allocation) in the Python and the compiled loop
+  readings, bounded-LSQ allocation, ROV sensing, the model file's thrusters
+  with and without PWM) in the Python and the compiled loop
   (``--stages-only``: just those rows);
 * the DTDE step latency from Python (median and p99, µs);
 * time to result: ``uvms run paper-sim`` end to end in a fresh process
@@ -60,10 +62,16 @@ def _best(fn, repeats):
     return wall, cpu
 
 
-def loop_rate(scenario: str, integrator: str | None, repeats: int):
-    """(steps, wall rate, cpu rate) of the scenario's simulator loop."""
-    setup = build(load_scenario(scenario))
+def loop_rate(scenario: str, integrator: str | None, repeats: int, loop: str = "auto"):
+    """(steps, wall rate, cpu rate) of the scenario's simulator loop (``loop`` as
+    :func:`~uvms.sim.simulator.simulate` takes it)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # bluerov2-alpha5: K_P = 0 on sway, roll, yaw
+        setup = build(load_scenario(scenario))
     kw = {} if integrator is None else {"integrator": integrator, "substeps": 1}
+    kw["loop"] = loop
     run_setup(setup, **kw, duration=0.05)  # JIT warm-up
     best_w, best_c, steps = np.inf, np.inf, 0
     for _ in range(repeats):
@@ -83,7 +91,12 @@ STAGE_CASES = (
     ("scaled-pool sensing (TDC)", "tuned-tdc", {"sensing.kind": "scaled_pool"}, 2.0),
     ("held readings (10 Hz depth)", "pool-experiment", {"sensing.depth_rate_hz": 10.0}, 0.5),
     ("bounded-LSQ allocation", "pool-experiment", {"actuation.allocator": "bounded_lsq"}, 0.5),
-)
+    # BlueROV2 Heavy + Alpha 5, 10 DOFs, RK4 x 20 substeps: the plant is most of a step
+    ("ROV sensing (direct actuation)", "bluerov2-alpha5", {"actuation": {"kind": "direct"}},
+     2.0),
+    ("ROV sensing + model thrusters", "bluerov2-alpha5", {}, 2.0),
+    ("ROV sensing + PWM thrusters", "bluerov2-alpha5-pwm", {}, 2.0),
+)  # fmt: skip
 
 
 def stage_rates(repeats: int):
@@ -441,9 +454,12 @@ def main() -> None:
     print(f"pool-experiment ({steps} steps at 0.1 ms, sensing + DTDE + III.D chain + "
           f"allocation + plant): {steps / rw:.2f} s  ({steps / rc:.2f} s CPU)")  # fmt: skip
     # BlueROV2 Heavy + Alpha 5: 10 DOFs, RK4 x 20 substeps, ROV sensors, 8-thruster allocation
-    steps, rw, rc = loop_rate("bluerov2-alpha5", None, args.repeats)
-    print(f"bluerov2-alpha5 (as configured): {rw:>9,.0f}  ({rc:>9,.0f}) control steps/s "
-          f"[{steps} steps; x20 plant substeps]")  # fmt: skip
+    # (-pwm: T200 curves at 14.8 V, 1 µs commands, K(s) thrust dynamics)
+    for name in ("bluerov2-alpha5", "bluerov2-alpha5-pwm"):
+        for loop in ("python", "compiled"):
+            steps, rw, rc = loop_rate(name, None, args.repeats, loop)
+            print(f"{name + ' (as configured), ' + loop + ' loop:':>52} {rw:>9,.0f}  "
+                  f"({rc:>9,.0f}) control steps/s [{steps} steps; x20 plant substeps]")  # fmt: skip
     br = batch_rates(args.scenario, args.batch_runs, 2.0, args.repeats)
     for threads, (bw, bc) in br.items():
         # CPU time / wall time: the cores the threads actually got on a shared machine

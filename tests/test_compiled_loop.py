@@ -350,7 +350,8 @@ def test_bounded_lsq_allocator_equal(name, changes):
     ("name", "changes"),
     [("paper-sim", {}), ("pool-experiment", {}), ("tuned-ctc", {}), ("tuned-smc", {}),
      ("pool-experiment", {"sensing.depth_rate_hz": 10.0}),
-     ("tuned-tdc", {"sensing.kind": "scaled_pool"})],
+     ("tuned-tdc", {"sensing.kind": "scaled_pool"}), ("bluerov2-alpha5-pwm", {}),
+     ("bluerov2-alpha5", {"actuation.allocator": "pinv"})],
 )  # fmt: skip
 def test_auto_picks_the_compiled_loop(name, changes, monkeypatch):
     import uvms

@@ -8,6 +8,7 @@ the cases and compares.
 
     PYTHONPATH=src python tests/data/make_golden.py            # rewrite the record
     PYTHONPATH=src python tests/data/make_golden.py --check    # compare only
+    PYTHONPATH=src python tests/data/make_golden.py --cases bluerov2-alpha5  # just these
 
 Rewrite the record only for a change meant to alter behaviour, and say so in
 the commit.
@@ -101,14 +102,24 @@ def run_case(source: str, overrides: list[str]) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="compare with the record, write nothing")
+    ap.add_argument("--cases", nargs="+", metavar="CASE",
+                    help="run (and re-record) only these cases; keep the others")  # fmt: skip
     args = ap.parse_args(argv)
+    cases = all_cases()
+    unknown = sorted(set(args.cases or ()) - set(cases))
+    if unknown:
+        ap.error(f"unknown case(s) {unknown}; valid: {sorted(cases)}")
     record = {}
-    for name, (source, over) in all_cases().items():
+    if args.cases:
+        kept = json.loads(RECORD.read_text())
+        record = {k: v for k, v in kept.items() if k in cases and k not in args.cases}
+        cases = {k: cases[k] for k in args.cases}
+    for name, (source, over) in cases.items():
         record[name] = {"source": Path(source).name, "overrides": over, **run_case(source, over)}
         print(name, record[name]["metrics"].get("steps"), record[name]["metrics"].get("message"))
     if args.check:
         old = json.loads(RECORD.read_text())
-        bad = [k for k in record if old.get(k) != record[k]]
+        bad = [k for k in cases if old.get(k) != record[k]]
         print("different:", bad or "none")
         return 1 if bad else 0
     RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
