@@ -7,14 +7,19 @@ sha256 of every ``trajectory.npz`` array. A move of code must not change a
 bit of either; a change that is meant to alter behaviour regenerates the record
 and says so in its commit.
 
-The BlueROV2 cases run the Python loop, which calls the numba kernels from
-Python; there numba's freshly compiled code and the same code loaded from its
-on-disk cache differ in the last bit (measured: a fresh cache passes, the
-second run from that cache is off by 1.5e-9 relative in the end-effector RMS
-and by up to 1.3e-5 in single per-DOF RMS values after the 10 s closed loop,
-with its 1 µs PWM steps, amplifies it). Those cases are held to
-``CACHE_SENSITIVE_RTOL`` on the metrics instead of bit for bit; every other
-case runs the compiled loop and stays bit for bit.
+The BlueROV2 cases were recorded on the Python loop, which calls the numba
+kernels from Python; there numba's freshly compiled code and the same code
+loaded from its on-disk cache differ in the last bit (measured: a fresh cache
+passes, the second run from that cache is off by 1.5e-9 relative in the
+end-effector RMS and by up to 1.3e-5 in single per-DOF RMS values after the
+10 s closed loop, with its quantised sensors and 1 µs PWM steps, amplifies
+it). Those cases are held to ``CACHE_SENSITIVE_RTOL`` on the metrics instead
+of bit for bit. Since their stages have compiled forms (ROV sensing, the
+model file's thrusters) they run the compiled loop, which equals the Python
+loop to ~1e-14 per step but not bit for bit, so they were re-recorded on it
+(the metrics moved by at most 5.8e-3 relative, the 0.56 mrad RMS error of joint
+axis_e; median 8e-7). Every other case runs the compiled loop
+and stays bit for bit.
 """
 
 from __future__ import annotations
