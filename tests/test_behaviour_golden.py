@@ -38,7 +38,7 @@ make_golden = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(make_golden)
 
 
-#: cases whose kernels are called from the Python loop (see the module docstring)
+#: cases held to a tolerance, not bit for bit (see the module docstring)
 CACHE_SENSITIVE = tuple(c for c in RECORD if "bluerov2" in c)
 CACHE_SENSITIVE_RTOL = 1e-3
 

@@ -119,8 +119,10 @@ def test_pwm_scenario_holds_station_within_the_t200_limits_at_14p8_v():
     assert np.degrees(np.abs(err[:, 6:]).max()) < 2.0
 
 
-def test_pwm_actuation_runs_in_the_python_loop():
-    from uvms.errors import ConfigError
+def test_pwm_actuation_runs_in_the_compiled_loop():
+    # ACT_MODEL and SENS_ROV: loop="auto" picks the compiled loop, equal to the Python loop
+    from _helpers import assert_close_to_scale
+
     from uvms.sim.simulator import simulate
 
     over = ["simulation.duration=0.5", "trajectory.truncate=true", "analysis.steady_from=0.0"]
@@ -132,10 +134,12 @@ def test_pwm_actuation_runs_in_the_python_loop():
     s2 = _pwm_setup(over)
     stages2 = dict(disturbance=s2.disturbance, actuation=s2.actuation, sensing=s2.sensing)
     py = simulate(s2.plant, s2.controller, s2.reference, **kw, **stages2, loop="python")
-    np.testing.assert_array_equal(auto.zeta, py.zeta)
+    assert_close_to_scale(auto.zeta, py.zeta, "zeta")
     np.testing.assert_array_equal(auto.channels["pwm"], py.channels["pwm"])
-    with pytest.raises(ConfigError, match="loop='compiled' needs a compiled form"):
-        simulate(*args, **kw, **stages, loop="compiled")
+    s3 = _pwm_setup(over)
+    stages3 = dict(disturbance=s3.disturbance, actuation=s3.actuation, sensing=s3.sensing)
+    co = simulate(s3.plant, s3.controller, s3.reference, **kw, **stages3, loop="compiled")
+    np.testing.assert_array_equal(co.zeta, auto.zeta)  # auto was the compiled loop
 
 
 def test_stability_summary_uses_the_model_dof_names():
