@@ -17,9 +17,11 @@ it). Those cases are held to ``CACHE_SENSITIVE_RTOL`` on the metrics instead
 of bit for bit. Since their stages have compiled forms (ROV sensing, the
 model file's thrusters) they run the compiled loop, which equals the Python
 loop to ~1e-14 per step but not bit for bit, so they were re-recorded on it
-(the metrics moved by at most 5.8e-3 relative, the 0.56 mrad RMS error of joint
-axis_e; median 8e-7). Every other case runs the compiled loop
-and stays bit for bit.
+(with ros2_implicit_damping x 8: the end-effector RMS moved by at most 7e-4
+relative; single per-DOF RMS/max values by up to 6.1 % (bluerov2-alpha5, the
+1.17 mrad maximum error of joint axis_e), 2.3 % (the PID gain set), 4e-8 (-pwm,
+TDC); medians 2e-12 to 6e-5). Every other case runs the compiled loop and stays
+bit for bit.
 """
 
 from __future__ import annotations
