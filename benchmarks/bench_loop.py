@@ -94,11 +94,11 @@ STAGE_CASES = (
     ("scaled-pool sensing (TDC)", "tuned-tdc", {"sensing.kind": "scaled_pool"}, 2.0),
     ("held readings (10 Hz depth)", "pool-experiment", {"sensing.depth_rate_hz": 10.0}, 0.5),
     ("bounded-LSQ allocation", "pool-experiment", {"actuation.allocator": "bounded_lsq"}, 0.5),
-    # BlueROV2 Heavy + Alpha 5, 10 DOFs, ros2_implicit_damping x 8 (as configured)
+    # BlueROV2 Heavy + Alpha 5, 10 DOFs, ros2_implicit_damping x 8 (as configured), 1,000 steps
     ("ROV sensing (direct actuation)", "bluerov2-alpha5", {"actuation": {"kind": "direct"}},
-     2.0),
-    ("ROV sensing + model thrusters", "bluerov2-alpha5", {}, 2.0),
-    ("ROV sensing + PWM thrusters", "bluerov2-alpha5-pwm", {}, 2.0),
+     10.0),
+    ("ROV sensing + model thrusters", "bluerov2-alpha5", {}, 10.0),
+    ("ROV sensing + PWM thrusters", "bluerov2-alpha5-pwm", {}, 10.0),
 )  # fmt: skip
 
 
