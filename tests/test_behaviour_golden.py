@@ -7,14 +7,21 @@ sha256 of every ``trajectory.npz`` array. A move of code must not change a
 bit of either; a change that is meant to alter behaviour regenerates the record
 and says so in its commit.
 
-The BlueROV2 cases run the Python loop, which calls the numba kernels from
-Python; there numba's freshly compiled code and the same code loaded from its
-on-disk cache differ in the last bit (measured: a fresh cache passes, the
-second run from that cache is off by 1.5e-9 relative in the end-effector RMS
-and by up to 1.3e-5 in single per-DOF RMS values after the 10 s closed loop,
-with its 1 µs PWM steps, amplifies it). Those cases are held to
-``CACHE_SENSITIVE_RTOL`` on the metrics instead of bit for bit; every other
-case runs the compiled loop and stays bit for bit.
+The BlueROV2 cases were recorded on the Python loop, which calls the numba
+kernels from Python; there numba's freshly compiled code and the same code
+loaded from its on-disk cache differ in the last bit (measured: a fresh cache
+passes, the second run from that cache is off by 1.5e-9 relative in the
+end-effector RMS and by up to 1.3e-5 in single per-DOF RMS values after the
+10 s closed loop, with its quantised sensors and 1 µs PWM steps, amplifies
+it). Those cases are held to ``CACHE_SENSITIVE_RTOL`` on the metrics instead
+of bit for bit. Since their stages have compiled forms (ROV sensing, the
+model file's thrusters) they run the compiled loop, which equals the Python
+loop to ~1e-14 per step but not bit for bit, so they were re-recorded on it
+(with ros2_implicit_damping x 8: the end-effector RMS moved by at most 7e-4
+relative; single per-DOF RMS/max values by up to 6.1 % (bluerov2-alpha5, the
+1.17 mrad maximum error of joint axis_e), 2.3 % (the PID gain set), 4e-8 (-pwm,
+TDC); medians 2e-12 to 6e-5). Every other case runs the compiled loop and stays
+bit for bit.
 """
 
 from __future__ import annotations
@@ -33,7 +40,7 @@ make_golden = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(make_golden)
 
 
-#: cases whose kernels are called from the Python loop (see the module docstring)
+#: cases held to a tolerance, not bit for bit (see the module docstring)
 CACHE_SENSITIVE = tuple(c for c in RECORD if "bluerov2" in c)
 CACHE_SENSITIVE_RTOL = 1e-3
 
