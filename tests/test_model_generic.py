@@ -255,6 +255,62 @@ def test_compiled_equals_reference_with_hydrodynamics(case):
         np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
 
 
+def _mf_solve(plant, zeta, xi, tau):
+    """ξ̇ through the Jacobian path: M and f of ``mass_and_bias``, then a dense solve."""
+    M, f = plant.mass_and_force_fast(zeta, xi)
+    return np.linalg.solve(M, f + tau)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_aba_equals_the_mass_matrix_solve_on_random_trees(case):
+    """The plant steps' articulated-body pass = M⁻¹(τ + f) of Σ JᵀIJ, water and current on."""
+    seed, dofs, n_links = case
+    rng = np.random.default_rng(seed)
+    opts = Options(current=tuple(rng.normal(0, 0.3, 3)))
+    plant, _, _ = build(rng, dofs, n_links, opts, arm_extra={"armature": {"default": 0.01}})
+    for _ in range(3):
+        zeta, xi = random_state(rng, plant)
+        tau = rng.normal(0, 10, plant.dof)
+        exp = _mf_solve(plant, zeta, xi, tau)
+        got = plant.forward_dynamics_fast(zeta, xi, tau)
+        np.testing.assert_allclose(got, exp, rtol=1e-12, atol=1e-12 * np.abs(exp).max())
+
+
+@pytest.mark.parametrize("name", ["paper-uvms", "bluerov2-heavy-alpha5"])
+def test_aba_equals_the_mass_matrix_solve_on_the_built_in_models(name):
+    from uvms.model import load
+
+    plant = load(name)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        zeta, xi = random_state(rng, plant, scale=1.0)
+        tau = rng.normal(0, 50, plant.dof)
+        exp = _mf_solve(plant, zeta, xi, tau)
+        got = plant.forward_dynamics_fast(zeta, xi, tau)
+        np.testing.assert_allclose(got, exp, rtol=1e-12, atol=1e-12 * np.abs(exp).max())
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.tuples(st.integers(0, 2**31), st.integers(1, 5)))
+def test_aba_equals_pinocchios_aba_on_random_6dof_trees(case):
+    """Rigid 6-DOF vehicle (a free-flyer root in Pinocchio): ξ̇ = pin.aba, body-frame ν."""
+    seed, n_links = case
+    rng = np.random.default_rng(seed)
+    plant, ref, movable = build(rng, "6dof", n_links, Options(hydrodynamics=False))
+    data = ref.createData()
+    for _ in range(3):
+        zeta, xi = random_state(rng, plant)
+        tau = rng.normal(0, 10, plant.dof)
+        q, v, cols = pin_state(plant, ref, movable, zeta, xi)
+        idx = [0, 1, 2, 3, 4, 5] + [cols[i] for i in sorted(cols)]
+        tau_ref = np.zeros(ref.nv)
+        tau_ref[idx] = tau
+        exp = pin.aba(ref, data, q, v, tau_ref)[idx]
+        got = plant.forward_dynamics_fast(zeta, xi, tau)
+        np.testing.assert_allclose(got, exp, rtol=1e-9, atol=1e-9 * np.abs(exp).max())
+
+
 # --- 6-DOF vehicle against Fossen's closed forms ---------------------------------------
 
 

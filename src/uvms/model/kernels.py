@@ -110,7 +110,8 @@ def make_work(n, nbody):
     """The kernels' work arrays for n DOFs and ``nbody`` bodies, allocated once per call chain.
 
     (R, pos, V, C, J, 3×3 pair, six 3-vectors, IJ, W, V_r, three 6-vectors,
-    M, L, fourteen n-vectors, Jᵀ scratch). The step functions unpack them once
+    M, L, fourteen n-vectors, Jᵀ scratch, and for :func:`_aba` XE, IA, UA;
+    entries are only ever appended, so the indices stay). The step functions unpack them once
     per step and pass them on as separate arrays, so a dynamics evaluation
     allocates nothing and makes no array views: each view costs two atomic
     reference-count updates, which were the largest single item in the
@@ -121,6 +122,7 @@ def make_work(n, nbody):
         np.empty((nbody, 6)), np.zeros((nbody, 6, n)), np.empty((2, 3, 3)), np.empty((6, 3)),
         np.empty((n, 6)), np.empty((nbody, 6)), np.empty((nbody, 6)), np.empty((3, 6)),
         np.empty((n, n)), np.zeros((n, n)), np.empty((14, n)), np.empty((n, 6)),
+        np.empty((nbody, 4, 3)), np.empty((nbody + 1, 6, 6)), np.empty((nbody, 3, 6)),
     )  # fmt: skip
 
 
@@ -215,109 +217,133 @@ _FO = _HEAD + len(_INT_FIELDS)  # float field offsets, in _FLOAT_FIELDS order
 
 
 @nb.njit(cache=True, fastmath=_FM)
-def _kinematics(zeta, xi, ib, fb, R, pos, V, C, J, E2, v3):
-    vtype = ib[0]
-    nbody = ib[2]
-    o_par, o_jt, o_dof, o_nc = ib[_IO], ib[_IO + 1], ib[_IO + 2], ib[_IO + 3]
-    o_R, o_p, o_ax = ib[_FO], ib[_FO + 1], ib[_FO + 2]
+def _root_kin(vtype, zeta, xi, R, pos, V, C):
+    """Body 0 (the vehicle): R, position, twist [v; ω] = S₀ ξ_v and c₀ = 0."""
     vehicle_rotation(vtype, zeta, R[0])
     for a in range(3):
         pos[0, a] = zeta[a]
     V[0, :] = 0.0
     C[0, :] = 0.0
-    J[0, :, :vtype] = 0.0
     if vtype == 6:
         for a in range(6):
             V[0, a] = xi[a]
-            J[0, a, a] = 1.0
     else:
         V[0, 0] = xi[0]
         V[0, 1] = xi[1]
         V[0, 2] = xi[2]
         V[0, 5] = xi[3]
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _body_kin(b, zeta, xi, ib, fb, R, pos, V, C, E, ie, E2, v3):
+    """Pose, twist and c_b = J̇_b ξ of body b ≥ 1 from its parent's.
+
+    Also leaves the joint's parent-from-child rotation in ``E[ie, :3]``, its
+    offset r (parent frame, m) in ``v3[0]`` and its unit axis (child frame)
+    in ``v3[1]``. ``E2[1]`` is scratch (so ``E`` may be ``E2`` with ie = 0).
+    """
+    o_par, o_jt, o_dof = ib[_IO], ib[_IO + 1], ib[_IO + 2]
+    o_R, o_p, o_ax = ib[_FO], ib[_FO + 1], ib[_FO + 2]
+    p = ib[o_par + b]
+    k = ib[o_dof + b]
+    jtb = ib[o_jt + b]
+    jt = jtb % 10
+    q = zeta[k]
+    qd = xi[k]
+    for a in range(3):
+        v3[1, a] = fb[o_ax + 3 * b + a]
+    rb = o_R + 9 * b
+    # parent-from-child rotation E and offset r
+    if jtb == 11:
+        _axis_rot2(v3, 1, q, E, ie)
+        for a in range(3):
+            v3[0, a] = fb[o_p + 3 * b + a]
+    elif jt == 1:
+        _axis_rot2(v3, 1, q, E2, 1)
+        for a in range(3):
+            for c in range(3):
+                s = 0.0
+                for d in range(3):
+                    s += fb[rb + 3 * a + d] * E2[1, d, c]
+                E[ie, a, c] = s
+            v3[0, a] = fb[o_p + 3 * b + a]
+    else:
+        for a in range(3):
+            s = 0.0
+            for c in range(3):
+                E[ie, a, c] = fb[rb + 3 * a + c]
+                s += E[ie, a, c] * v3[1, c]
+            v3[0, a] = fb[o_p + 3 * b + a] + s * q
+    for a in range(3):
+        s = 0.0
+        for c in range(3):
+            s += R[p, a, c] * v3[0, c]
+        pos[b, a] = pos[p, a] + s
+        for c in range(3):
+            s2 = 0.0
+            for d in range(3):
+                s2 += R[p, a, d] * E[ie, d, c]
+            R[b, a, c] = s2
+    # twist: v_b = Eᵀ (v_p + ω_p × r) + [axis q̇ if prismatic], ω_b = Eᵀ ω_p + [axis q̇]
+    _cx(V, p, 3, v3, 0, 0, v3, 2)
+    for a in range(3):
+        v3[4, a] = V[p, a] + v3[2, a]
+    for a in range(3):
+        sv = 0.0
+        sw = 0.0
+        for c in range(3):
+            sv += E[ie, c, a] * v3[4, c]
+            sw += E[ie, c, a] * V[p, 3 + c]
+        V[b, a] = sv
+        V[b, 3 + a] = sw
+    # bias: c_b = X c_p + V_b ×m (s q̇)
+    _cx(C, p, 3, v3, 0, 0, v3, 2)
+    for a in range(3):
+        v3[4, a] = C[p, a] + v3[2, a]
+    for a in range(3):
+        sv = 0.0
+        sw = 0.0
+        for c in range(3):
+            sv += E[ie, c, a] * v3[4, c]
+            sw += E[ie, c, a] * C[p, 3 + c]
+        C[b, a] = sv
+        C[b, 3 + a] = sw
+    if jt == 1:
+        # V ×m [0; a] = [v × a; ω × a] (V before adding the joint's own rate)
+        _cx(V, b, 0, v3, 1, 0, v3, 2)
+        _cx(V, b, 3, v3, 1, 0, v3, 3)
+        for a in range(3):
+            C[b, a] += v3[2, a] * qd
+            C[b, 3 + a] += v3[3, a] * qd
+            V[b, 3 + a] += v3[1, a] * qd
+    else:
+        # V ×m [a; 0] = [ω × a; 0]
+        _cx(V, b, 3, v3, 1, 0, v3, 2)
+        for a in range(3):
+            C[b, a] += v3[2, a] * qd
+            V[b, a] += v3[1, a] * qd
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _kinematics(zeta, xi, ib, fb, R, pos, V, C, J, E2, v3):
+    vtype = ib[0]
+    nbody = ib[2]
+    o_par, o_jt, o_dof, o_nc = ib[_IO], ib[_IO + 1], ib[_IO + 2], ib[_IO + 3]
+    _root_kin(vtype, zeta, xi, R, pos, V, C)
+    J[0, :, :vtype] = 0.0
+    if vtype == 6:
+        for a in range(6):
+            J[0, a, a] = 1.0
+    else:
         J[0, 0, 0] = 1.0
         J[0, 1, 1] = 1.0
         J[0, 2, 2] = 1.0
         J[0, 5, 3] = 1.0
     for b in range(1, nbody):
+        _body_kin(b, zeta, xi, ib, fb, R, pos, V, C, E2, 0, E2, v3)
         p = ib[o_par + b]
         k = ib[o_dof + b]
-        jtb = ib[o_jt + b]
-        jt = jtb % 10
-        q = zeta[k]
-        qd = xi[k]
-        for a in range(3):
-            v3[1, a] = fb[o_ax + 3 * b + a]
-        rb = o_R + 9 * b
-        # parent-from-child rotation E and offset r
-        if jtb == 11:
-            _axis_rot2(v3, 1, q, E2, 0)
-            for a in range(3):
-                v3[0, a] = fb[o_p + 3 * b + a]
-        elif jt == 1:
-            _axis_rot2(v3, 1, q, E2, 1)
-            for a in range(3):
-                for c in range(3):
-                    s = 0.0
-                    for d in range(3):
-                        s += fb[rb + 3 * a + d] * E2[1, d, c]
-                    E2[0, a, c] = s
-                v3[0, a] = fb[o_p + 3 * b + a]
-        else:
-            for a in range(3):
-                s = 0.0
-                for c in range(3):
-                    E2[0, a, c] = fb[rb + 3 * a + c]
-                    s += E2[0, a, c] * v3[1, c]
-                v3[0, a] = fb[o_p + 3 * b + a] + s * q
-        for a in range(3):
-            s = 0.0
-            for c in range(3):
-                s += R[p, a, c] * v3[0, c]
-            pos[b, a] = pos[p, a] + s
-            for c in range(3):
-                s2 = 0.0
-                for d in range(3):
-                    s2 += R[p, a, d] * E2[0, d, c]
-                R[b, a, c] = s2
-        # twist: v_b = Eᵀ (v_p + ω_p × r) + [axis q̇ if prismatic], ω_b = Eᵀ ω_p + [axis q̇]
-        _cx(V, p, 3, v3, 0, 0, v3, 2)
-        for a in range(3):
-            v3[4, a] = V[p, a] + v3[2, a]
-        for a in range(3):
-            sv = 0.0
-            sw = 0.0
-            for c in range(3):
-                sv += E2[0, c, a] * v3[4, c]
-                sw += E2[0, c, a] * V[p, 3 + c]
-            V[b, a] = sv
-            V[b, 3 + a] = sw
-        # bias: c_b = X c_p + V_b ×m (s q̇)
-        _cx(C, p, 3, v3, 0, 0, v3, 2)
-        for a in range(3):
-            v3[4, a] = C[p, a] + v3[2, a]
-        for a in range(3):
-            sv = 0.0
-            sw = 0.0
-            for c in range(3):
-                sv += E2[0, c, a] * v3[4, c]
-                sw += E2[0, c, a] * C[p, 3 + c]
-            C[b, a] = sv
-            C[b, 3 + a] = sw
-        if jt == 1:
-            # V ×m [0; a] = [v × a; ω × a] (V before adding the joint's own rate)
-            _cx(V, b, 0, v3, 1, 0, v3, 2)
-            _cx(V, b, 3, v3, 1, 0, v3, 3)
-            for a in range(3):
-                C[b, a] += v3[2, a] * qd
-                C[b, 3 + a] += v3[3, a] * qd
-                V[b, 3 + a] += v3[1, a] * qd
-        else:
-            # V ×m [a; 0] = [ω × a; 0]
-            _cx(V, b, 3, v3, 1, 0, v3, 2)
-            for a in range(3):
-                C[b, a] += v3[2, a] * qd
-                V[b, a] += v3[1, a] * qd
+        jt = ib[o_jt + b] % 10
         # Jacobian columns: X J_p, then the joint's own column
         npc = ib[o_nc + p]
         for col in range(ib[o_nc + b]):
@@ -360,31 +386,18 @@ def mass_and_bias(zeta, xi, P, M, f):
 
 @nb.njit(cache=True, fastmath=_FM)
 def _mass_and_bias(zeta, xi, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6):
-    vtype = ib[0]
     n = ib[1]
     nbody = ib[2]
-    ns = ib[4]
-    o_nc, o_sb = ib[_IO + 3], ib[_IO + 4]
-    o_irb, o_ia, o_it = ib[_FO + 3], ib[_FO + 4], ib[_FO + 5]
-    o_w, o_b, o_cg, o_cb = ib[_FO + 6], ib[_FO + 7], ib[_FO + 8], ib[_FO + 9]
-    o_sp, o_sd, o_sk = ib[_FO + 10], ib[_FO + 11], ib[_FO + 12]
+    o_nc = ib[_IO + 3]
+    o_it = ib[_FO + 5]
     o_ic = ib[_FO + 19]
-    o_dl, o_dq, o_jd, o_arm, o_cur = (
-        ib[_FO + 13], ib[_FO + 14], ib[_FO + 15], ib[_FO + 16], ib[_FO + 17]
-    )  # fmt: skip
+    o_arm = ib[_FO + 16]
     _kinematics(zeta, xi, ib, fb, R, pos, V, C, J, E2, v3)
     M[:, :] = 0.0
     f[:] = 0.0
     for b in range(nbody):
         nc = ib[o_nc + b]
-        irb = o_irb + 36 * b
-        ia = o_ia + 36 * b
         it = o_it + 36 * b
-        for a in range(3):
-            s = 0.0
-            for c in range(3):
-                s += R[b, c, a] * fb[o_cur + c]
-            v3[0, a] = s
         # mass matrix: Jᵀ (Irb + Ia) J (upper triangle), on Jᵀ so the inner loops are contiguous
         for col in range(nc):
             for c in range(6):
@@ -418,6 +431,44 @@ def _mass_and_bias(zeta, xi, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, V
                     for a in range(6):
                         s += JT[r_, a] * IJ[col, a]
                     M[r_, col] += s
+    _wrenches(ib, fb, R, V, C, W, Vr, v3, v6)
+    for b in range(nbody):
+        for col in range(ib[o_nc + b]):
+            s = 0.0
+            for a in range(6):
+                s += J[b, a, col] * W[b, a]
+            f[col] -= s
+    for r_ in range(n):
+        for col in range(r_):
+            M[r_, col] = M[col, r_]
+    for j in range(n):
+        M[j, j] += fb[o_arm + j]
+    _damping(xi, ib, fb, Vr, f)
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _wrenches(ib, fb, R, V, C, W, Vr, v3, v6):
+    """Each body's wrench [f; n] (body frame) besides I_tot J_b ξ̇, into W (nb, 6).
+
+    W_b = I_RB c + V ×* I_RB V + I_A (c + [ω × v_c; 0]) + V_r ×* I_A V_r
+    − w_g − w_b + w_strip, with the twists V_r relative to the current left
+    in ``Vr`` (see the module docstring).
+    """
+    nbody = ib[2]
+    ns = ib[4]
+    o_sb = ib[_IO + 4]
+    o_irb, o_ia = ib[_FO + 3], ib[_FO + 4]
+    o_w, o_b, o_cg, o_cb = ib[_FO + 6], ib[_FO + 7], ib[_FO + 8], ib[_FO + 9]
+    o_sp, o_sd, o_sk = ib[_FO + 10], ib[_FO + 11], ib[_FO + 12]
+    o_cur = ib[_FO + 17]
+    for b in range(nbody):
+        irb = o_irb + 36 * b
+        ia = o_ia + 36 * b
+        for a in range(3):
+            s = 0.0
+            for c in range(3):
+                s += R[b, c, a] * fb[o_cur + c]
+            v3[0, a] = s
         # rigid bias wrench: Irb c + V ×* Irb V
         for a in range(6):
             s = 0.0
@@ -487,17 +538,14 @@ def _mass_and_bias(zeta, xi, ib, fb, M, f, R, pos, V, C, J, E2, v3, IJ, JT, W, V
         for a in range(3):
             W[b, a] += v3[2, a]
             W[b, 3 + a] += v3[1, a]
-    for b in range(nbody):
-        for col in range(ib[o_nc + b]):
-            s = 0.0
-            for a in range(6):
-                s += J[b, a, col] * W[b, a]
-            f[col] -= s
-    for r_ in range(n):
-        for col in range(r_):
-            M[r_, col] = M[col, r_]
-    for j in range(n):
-        M[j, j] += fb[o_arm + j]
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _damping(xi, ib, fb, Vr, f):
+    """f −= D_l ν_r + D_q |ν_r| ν_r on the vehicle DOFs (ν_r = Vr[0]) and the joint damping."""
+    vtype = ib[0]
+    n = ib[1]
+    o_dl, o_dq, o_jd = ib[_FO + 13], ib[_FO + 14], ib[_FO + 15]
     # vehicle damping on the body velocity relative to the current
     nv = vtype
     for i in range(nv):
@@ -517,7 +565,12 @@ def _chol_solve(M, rhs, out, L, y, d):
 
     L (n×n), y and d (n,) are scratch; d holds 1/L_ii (one division per row).
     """
-    n = M.shape[0]
+    _chol_solve_n(M, rhs, out, L, y, d, M.shape[0])
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _chol_solve_n(M, rhs, out, L, y, d, n):
+    """:func:`_chol_solve` on the leading n×n block of M (and the first n entries)."""
     for i in range(n):
         for j in range(i + 1):
             s = M[i, j]
@@ -541,13 +594,184 @@ def _chol_solve(M, rhs, out, L, y, d):
 
 
 @nb.njit(cache=True, fastmath=_FM)
+def _inertia_to_parent(XE, b, IA, p, sc):
+    """IA[p] += X_bᵀ IA[b] X_b: body b's 6×6 inertia expressed at its parent's frame.
+
+    X_b = [[Eᵀ, −Eᵀ r̂], [0, Eᵀ]] maps parent twists [v; ω] to body b's, with
+    E = XE[b, :3] (parent-from-child rotation) and r = XE[b, 3] (body b's
+    origin in the parent frame, m). With the blocks A, B, C of
+    diag(E, E) I diag(E, E)ᵀ: A' = A, B' = B − A r̂, C' = C + r̂ B' − Bᵀ r̂.
+    Any 6×6 matrix (the added mass too); ``IA[sc]`` is scratch.
+    """
+    r0, r1, r2 = XE[b, 3, 0], XE[b, 3, 1], XE[b, 3, 2]
+    for blk in range(3):
+        ro = 0 if blk < 2 else 3
+        co = 0 if blk == 0 else 3
+        for a in range(3):  # T = E · block, in IA[sc, 3:, :3]
+            for c in range(3):
+                s = 0.0
+                for d in range(3):
+                    s += XE[b, a, d] * IA[b, ro + d, co + c]
+                IA[sc, 3 + a, c] = s
+        for a in range(3):  # block' = T Eᵀ
+            for c in range(3):
+                s = 0.0
+                for d in range(3):
+                    s += IA[sc, 3 + a, d] * XE[b, c, d]
+                IA[sc, ro + a, co + c] = s
+    for a in range(3):
+        a0, a1, a2 = IA[sc, a, 0], IA[sc, a, 1], IA[sc, a, 2]
+        # B'[a, :] = B[a, :] − A[a, :] × r, kept transposed in IA[sc, 3:, :3]
+        IA[sc, 3, a] = IA[sc, a, 3] - (a1 * r2 - a2 * r1)
+        IA[sc, 4, a] = IA[sc, a, 4] - (a2 * r0 - a0 * r2)
+        IA[sc, 5, a] = IA[sc, a, 5] - (a0 * r1 - a1 * r0)
+        for c in range(3):
+            IA[p, a, c] += IA[sc, a, c]
+    for c in range(3):
+        x0, x1, x2 = IA[sc, 3 + c, 0], IA[sc, 3 + c, 1], IA[sc, 3 + c, 2]  # B'[:, c]
+        rx0 = r1 * x2 - r2 * x1
+        rx1 = r2 * x0 - r0 * x2
+        rx2 = r0 * x1 - r1 * x0
+        for a in range(3):
+            IA[p, a, 3 + c] += IA[sc, 3 + c, a]
+            IA[p, 3 + c, a] += IA[sc, 3 + c, a]
+        # C'[:, c] = C[:, c] + r × B'[:, c] − (B[:, i] × r)[c] for each row i
+        for i in range(3):
+            y0, y1, y2 = IA[sc, 0, 3 + i], IA[sc, 1, 3 + i], IA[sc, 2, 3 + i]  # B[:, i]
+            if c == 0:
+                bxr = y1 * r2 - y2 * r1
+            elif c == 1:
+                bxr = y2 * r0 - y0 * r2
+            else:
+                bxr = y0 * r1 - y1 * r0
+            rxi = rx0 if i == 0 else (rx1 if i == 1 else rx2)
+            IA[p, 3 + i, 3 + c] += IA[sc, 3 + i, 3 + c] + rxi - bxr
+
+
+@nb.njit(cache=True, fastmath=_FM)
+def _aba(zeta, xi, tau, ib, fb, out, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d):
+    """ξ̇ of Eq. (1) by the articulated-body algorithm, without Jacobians or M.
+
+    The same physics as :func:`_mass_and_bias` plus a solve: each body's
+    spatial inertia is I_RB + I_A (vehicle added mass, the links' strip-theory
+    added mass) and its wrench besides I J_b ξ̇ is W_b of :func:`_wrenches`,
+    so with Â_b = J_b ξ̇ (the acceleration less c_b = J̇_b ξ) the recursion
+    has no velocity-product term (Featherstone 2008, Table 7.1, c = 0, p^A
+    starting at W_b). The vehicle is the root "joint" with the constant
+    body-frame motion subspace S₀ (columns u, v, w, r, or all six): its
+    nv×nv articulated system S₀ᵀ I^A_0 S₀ + diag(armature) is solved by
+    Cholesky. Joint armature adds to D_i, damping to u_i. Work arrays:
+    XE (nb, 4, 3) joint transforms, IA (nb + 1, 6, 6) articulated inertias
+    (the last one scratch), UA (nb, 3, 6) U_i, Â_i and [1/D_i, u_i].
+    """
+    vtype = ib[0]
+    n = ib[1]
+    nbody = ib[2]
+    o_par, o_jt, o_dof = ib[_IO], ib[_IO + 1], ib[_IO + 2]
+    o_ax, o_it, o_arm = ib[_FO + 2], ib[_FO + 5], ib[_FO + 16]
+    _root_kin(vtype, zeta, xi, R, pos, V, C)
+    for b in range(1, nbody):
+        _body_kin(b, zeta, xi, ib, fb, R, pos, V, C, XE, b, E2, v3)
+        for a in range(3):
+            XE[b, 3, a] = v3[0, a]
+    _wrenches(ib, fb, R, V, C, W, Vr, v3, v6)
+    for i in range(n):
+        f[i] = tau[i]
+    _damping(xi, ib, fb, Vr, f)
+    for b in range(nbody):
+        it = o_it + 36 * b
+        for a in range(6):
+            for c in range(6):
+                IA[b, a, c] = fb[it + 6 * a + c]
+    for b in range(nbody - 1, 0, -1):
+        p = ib[o_par + b]
+        k = ib[o_dof + b]
+        s0 = 3 if ib[o_jt + b] % 10 == 1 else 0  # S = [0; axis] revolute, [axis; 0] prismatic
+        x0, x1, x2 = fb[o_ax + 3 * b], fb[o_ax + 3 * b + 1], fb[o_ax + 3 * b + 2]
+        for a in range(6):
+            UA[b, 0, a] = IA[b, a, s0] * x0 + IA[b, a, s0 + 1] * x1 + IA[b, a, s0 + 2] * x2
+        dd = x0 * UA[b, 0, s0] + x1 * UA[b, 0, s0 + 1] + x2 * UA[b, 0, s0 + 2] + fb[o_arm + k]
+        dinv = 1.0 / dd
+        u = f[k] - (x0 * W[b, s0] + x1 * W[b, s0 + 1] + x2 * W[b, s0 + 2])
+        UA[b, 2, 0] = dinv
+        UA[b, 2, 1] = u
+        ud = u * dinv
+        for a in range(6):  # I^a = I^A − U Uᵀ/D, p^a = p^A + U u/D, in place
+            g = UA[b, 0, a] * dinv
+            for c in range(6):
+                IA[b, a, c] -= g * UA[b, 0, c]
+            W[b, a] += UA[b, 0, a] * ud
+        _inertia_to_parent(XE, b, IA, p, nbody)
+        # p^A_p += X_bᵀ p^a: f_p = E f, n_p = E n + r × f_p
+        for a in range(3):
+            sf = 0.0
+            sn = 0.0
+            for c in range(3):
+                sf += XE[b, a, c] * W[b, c]
+                sn += XE[b, a, c] * W[b, 3 + c]
+            v3[2, a] = sf
+            v3[3, a] = sn
+        r0, r1, r2 = XE[b, 3, 0], XE[b, 3, 1], XE[b, 3, 2]
+        f0, f1, f2 = v3[2, 0], v3[2, 1], v3[2, 2]
+        W[p, 0] += f0
+        W[p, 1] += f1
+        W[p, 2] += f2
+        W[p, 3] += v3[3, 0] + (r1 * f2 - r2 * f1)
+        W[p, 4] += v3[3, 1] + (r2 * f0 - r0 * f2)
+        W[p, 5] += v3[3, 2] + (r0 * f1 - r1 * f0)
+    # the vehicle: (S₀ᵀ I^A_0 S₀ + diag(armature)) ν̇ = τ_v − S₀ᵀ p^A_0
+    nv = vtype
+    for i in range(nv):
+        ai = i if (vtype == 6 or i < 3) else 5
+        for j in range(nv):
+            aj = j if (vtype == 6 or j < 3) else 5
+            M[i, j] = IA[0, ai, aj]
+        M[i, i] += fb[o_arm + i]
+        f[i] -= W[0, ai]
+    _chol_solve_n(M, f, out, L, y, d, nv)
+    for a in range(6):
+        UA[0, 1, a] = 0.0
+    for i in range(nv):
+        UA[0, 1, i if (vtype == 6 or i < 3) else 5] = out[i]
+    # outwards: Â_b = X_b Â_p + S q̈, q̈ = (u − Uᵀ X_b Â_p)/D
+    for b in range(1, nbody):
+        p = ib[o_par + b]
+        k = ib[o_dof + b]
+        s0 = 3 if ib[o_jt + b] % 10 == 1 else 0
+        r0, r1, r2 = XE[b, 3, 0], XE[b, 3, 1], XE[b, 3, 2]
+        w0, w1, w2 = UA[p, 1, 3], UA[p, 1, 4], UA[p, 1, 5]
+        v3[4, 0] = UA[p, 1, 0] + (w1 * r2 - w2 * r1)  # v_p + ω_p × r
+        v3[4, 1] = UA[p, 1, 1] + (w2 * r0 - w0 * r2)
+        v3[4, 2] = UA[p, 1, 2] + (w0 * r1 - w1 * r0)
+        s = 0.0
+        for a in range(3):
+            sv = 0.0
+            sw = 0.0
+            for c in range(3):
+                sv += XE[b, c, a] * v3[4, c]
+                sw += XE[b, c, a] * UA[p, 1, 3 + c]
+            UA[b, 1, a] = sv
+            UA[b, 1, 3 + a] = sw
+        for a in range(6):
+            s += UA[b, 0, a] * UA[b, 1, a]
+        qdd = UA[b, 2, 0] * (UA[b, 2, 1] - s)
+        out[k] = qdd
+        for a in range(3):
+            UA[b, 1, s0 + a] += fb[o_ax + 3 * b + a] * qdd
+
+
+@nb.njit(cache=True, fastmath=_FM)
 def forward_dynamics(zeta, xi, tau, P, out):
-    """ξ̇ from Eq. (1): M(ζ) ξ̇ = τ − b − D − g. ``tau`` includes the external force (−τ_d)."""
+    """ξ̇ from Eq. (1): M(ζ) ξ̇ = τ − b − D − g. ``tau`` includes the external force (−τ_d).
+
+    By the articulated-body algorithm (:func:`_aba`), as the plant steps use it;
+    :func:`_forward_dynamics` is the same solve through M and Cholesky.
+    """
     w = make_work(zeta.shape[0], P[0][2])
     vn = w[13]
-    _forward_dynamics(
-        zeta, xi, tau, P[0], P[1], out, w[11], vn[0], w[12], vn[1], vn[13], w[0], w[1], w[2],
-        w[3], w[4], w[5], w[6], w[7], w[14], w[8], w[9], w[10],
+    _aba(
+        zeta, xi, tau, P[0], P[1], out, vn[0], w[0], w[1], w[2], w[3], w[5], w[6], w[8], w[9],
+        w[10], w[15], w[16], w[17], w[11], w[12], vn[1], vn[13],
     )  # fmt: skip
 
 
@@ -622,36 +846,37 @@ def _step_rk4(zeta, xi, tau, dist3, h, ib, fb, w):
     R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
     IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
     f, y, d = vn[0], vn[1], vn[13]
+    XE, IA, UA = w[15], w[16], w[17]
     k1z, k1x, k2z, k2x, k3z, k3x = vn[2], vn[3], vn[4], vn[5], vn[6], vn[7]
     k4z, k4x, zt, xt, ft = vn[8], vn[9], vn[10], vn[11], vn[12]
     for i in range(n):
         ft[i] = tau[i] + dist3[0, i]
     zeta_dot_v(vt, zeta, xi, k1z)
-    _forward_dynamics(
-        zeta, xi, ft, ib, fb, k1x, M, f, L, y, d, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6
+    _aba(
+        zeta, xi, ft, ib, fb, k1x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
     )
     for i in range(n):
         zt[i] = zeta[i] + 0.5 * h * k1z[i]
         xt[i] = xi[i] + 0.5 * h * k1x[i]
         ft[i] = tau[i] + dist3[1, i]
     zeta_dot_v(vt, zt, xt, k2z)
-    _forward_dynamics(
-        zt, xt, ft, ib, fb, k2x, M, f, L, y, d, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6
+    _aba(
+        zt, xt, ft, ib, fb, k2x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
     )
     for i in range(n):
         zt[i] = zeta[i] + 0.5 * h * k2z[i]
         xt[i] = xi[i] + 0.5 * h * k2x[i]
     zeta_dot_v(vt, zt, xt, k3z)
-    _forward_dynamics(
-        zt, xt, ft, ib, fb, k3x, M, f, L, y, d, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6
+    _aba(
+        zt, xt, ft, ib, fb, k3x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
     )
     for i in range(n):
         zt[i] = zeta[i] + h * k3z[i]
         xt[i] = xi[i] + h * k3x[i]
         ft[i] = tau[i] + dist3[2, i]
     zeta_dot_v(vt, zt, xt, k4z)
-    _forward_dynamics(
-        zt, xt, ft, ib, fb, k4x, M, f, L, y, d, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6
+    _aba(
+        zt, xt, ft, ib, fb, k4x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
     )
     ok = True
     for i in range(n):
@@ -680,11 +905,12 @@ def _step_semi_implicit_euler(zeta, xi, tau, dist3, h, ib, fb, w):
     R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
     IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
     f, y, d = vn[0], vn[1], vn[13]
+    XE, IA, UA = w[15], w[16], w[17]
     a, zd, ft = vn[2], vn[3], vn[4]
     for i in range(n):
         ft[i] = tau[i] + dist3[0, i]
-    _forward_dynamics(
-        zeta, xi, ft, ib, fb, a, M, f, L, y, d, R, pos, V, C, J, E2, v3, IJ, JT, W, Vr, v6
+    _aba(
+        zeta, xi, ft, ib, fb, a, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
     )
     for i in range(n):
         xi[i] += h * a[i]
