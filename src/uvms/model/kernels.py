@@ -234,7 +234,7 @@ def _root_kin(vtype, zeta, xi, R, pos, V, C):
         V[0, 5] = xi[3]
 
 
-@nb.njit(cache=True, fastmath=_FM)
+@nb.njit(cache=True, fastmath=_FM, inline="always")
 def _body_kin(b, zeta, xi, ib, fb, R, pos, V, C, E, ie, E2, v3):
     """Pose, twist and c_b = J̇_b ξ of body b ≥ 1 from its parent's.
 
@@ -452,54 +452,69 @@ def _wrenches(ib, fb, R, V, C, W, Vr, v3, v6):
 
     W_b = I_RB c + V ×* I_RB V + I_A (c + [ω × v_c; 0]) + V_r ×* I_A V_r
     − w_g − w_b + w_strip, with the twists V_r relative to the current left
-    in ``Vr`` (see the module docstring).
+    in ``Vr`` (see the module docstring); computed as I_tot c + I_A [ω × v_c; 0]
+    + ..., and in still water (v_c = 0, V_r = V) with V ×* I_tot V for the two
+    velocity products. ``v3`` is scratch.
     """
     nbody = ib[2]
     ns = ib[4]
     o_sb = ib[_IO + 4]
-    o_irb, o_ia = ib[_FO + 3], ib[_FO + 4]
+    o_irb, o_ia, o_it = ib[_FO + 3], ib[_FO + 4], ib[_FO + 5]
     o_w, o_b, o_cg, o_cb = ib[_FO + 6], ib[_FO + 7], ib[_FO + 8], ib[_FO + 9]
     o_sp, o_sd, o_sk = ib[_FO + 10], ib[_FO + 11], ib[_FO + 12]
     o_cur = ib[_FO + 17]
+    vc0, vc1, vc2 = fb[o_cur], fb[o_cur + 1], fb[o_cur + 2]
+    still = vc0 == 0.0 and vc1 == 0.0 and vc2 == 0.0
     for b in range(nbody):
         irb = o_irb + 36 * b
         ia = o_ia + 36 * b
-        for a in range(3):
-            s = 0.0
-            for c in range(3):
-                s += R[b, c, a] * fb[o_cur + c]
-            v3[0, a] = s
-        # rigid bias wrench: Irb c + V ×* Irb V
+        it = o_it + 36 * b
+        # the current in body b's frame, and V_r = V − [v_c; 0]
+        c0 = R[b, 0, 0] * vc0 + R[b, 1, 0] * vc1 + R[b, 2, 0] * vc2
+        c1 = R[b, 0, 1] * vc0 + R[b, 1, 1] * vc1 + R[b, 2, 1] * vc2
+        c2 = R[b, 0, 2] * vc0 + R[b, 1, 2] * vc1 + R[b, 2, 2] * vc2
+        w0, w1, w2 = V[b, 3], V[b, 4], V[b, 5]
+        Vr[b, 0] = V[b, 0] - c0
+        Vr[b, 1] = V[b, 1] - c1
+        Vr[b, 2] = V[b, 2] - c2
+        Vr[b, 3] = w0
+        Vr[b, 4] = w1
+        Vr[b, 5] = w2
+        # I_tot c + I_A [ω × v_c; 0]
+        e0 = w1 * c2 - w2 * c1
+        e1 = w2 * c0 - w0 * c2
+        e2 = w0 * c1 - w1 * c0
         for a in range(6):
-            s = 0.0
-            s2 = 0.0
+            s = fb[ia + 6 * a] * e0 + fb[ia + 6 * a + 1] * e1 + fb[ia + 6 * a + 2] * e2
             for c in range(6):
-                s += fb[irb + 6 * a + c] * V[b, c]
-                s2 += fb[irb + 6 * a + c] * C[b, c]
-            v6[0, a] = s
-            W[b, a] = s2
-        _crf2(V, b, v6, 0, v6, 1)
-        for a in range(6):
-            W[b, a] += v6[1, a]
-        # added-mass wrench: Ia (c + [ω × v_c; 0]) + V_r ×* Ia V_r
-        _cx(V, b, 3, v3, 0, 0, v3, 1)
-        for a in range(3):
-            v6[2, a] = C[b, a] + v3[1, a]
-            v6[2, 3 + a] = C[b, 3 + a]
-            Vr[b, a] = V[b, a] - v3[0, a]
-            Vr[b, 3 + a] = V[b, 3 + a]
-        for a in range(6):
-            s = 0.0
-            s2 = 0.0
-            for c in range(6):
-                s += fb[ia + 6 * a + c] * Vr[b, c]
-                s2 += fb[ia + 6 * a + c] * v6[2, c]
-            v6[0, a] = s
-            W[b, a] += s2
-        _crf2(Vr, b, v6, 0, v6, 1)
-        for a in range(6):
-            W[b, a] += v6[1, a]
-        # restoring: weight +W ẑ (NED) at the CG, buoyancy −B ẑ at the CB
+                s += fb[it + 6 * a + c] * C[b, c]
+            W[b, a] = s
+        if still:  # V ×* I_tot V
+            for a in range(6):
+                s = 0.0
+                for c in range(6):
+                    s += fb[it + 6 * a + c] * V[b, c]
+                v6[0, a] = s
+            _crf2(V, b, v6, 0, v6, 1)
+            for a in range(6):
+                W[b, a] += v6[1, a]
+        else:  # V ×* I_RB V + V_r ×* I_A V_r
+            for a in range(6):
+                s = 0.0
+                s2 = 0.0
+                for c in range(6):
+                    s += fb[irb + 6 * a + c] * V[b, c]
+                    s2 += fb[ia + 6 * a + c] * Vr[b, c]
+                v6[0, a] = s
+                v6[2, a] = s2
+            _crf2(V, b, v6, 0, v6, 1)
+            for a in range(6):
+                W[b, a] += v6[1, a]
+            _crf2(Vr, b, v6, 2, v6, 1)
+            for a in range(6):
+                W[b, a] += v6[1, a]
+        # restoring: weight +W ẑ (NED) at the CG, buoyancy −B ẑ at the CB, each through
+        # the scratch rows of v3 as before (a neutral body at rest gets exactly 0)
         wb = fb[o_w + b]
         bb = fb[o_b + b]
         if wb != 0.0 or bb != 0.0:
@@ -521,23 +536,24 @@ def _wrenches(ib, fb, R, V, C, W, Vr, v3, v6):
     for s_ in range(ns):
         b = ib[o_sb + s_]
         k = fb[o_sk + s_]
-        for a in range(3):
-            v3[4, a] = fb[o_sp + 3 * s_ + a]
-        _cx(Vr, b, 3, v3, 4, 0, v3, 1)
-        for a in range(3):
-            v3[2, a] = Vr[b, a] + v3[1, a]
+        p0, p1, p2 = fb[o_sp + 3 * s_], fb[o_sp + 3 * s_ + 1], fb[o_sp + 3 * s_ + 2]
+        w0, w1, w2 = Vr[b, 3], Vr[b, 4], Vr[b, 5]
+        u0 = Vr[b, 0] + (w1 * p2 - w2 * p1)
+        u1 = Vr[b, 1] + (w2 * p0 - w0 * p2)
+        u2 = Vr[b, 2] + (w0 * p1 - w1 * p0)
         d0, d1, d2 = fb[o_sd + 3 * s_], fb[o_sd + 3 * s_ + 1], fb[o_sd + 3 * s_ + 2]
-        vd = v3[2, 0] * d0 + v3[2, 1] * d1 + v3[2, 2] * d2
-        v3[2, 0] -= vd * d0
-        v3[2, 1] -= vd * d1
-        v3[2, 2] -= vd * d2
-        mag = math.sqrt(v3[2, 0] ** 2 + v3[2, 1] ** 2 + v3[2, 2] ** 2)
-        for a in range(3):
-            v3[2, a] *= k * mag
-        _cx(v3, 4, 0, v3, 2, 0, v3, 1)
-        for a in range(3):
-            W[b, a] += v3[2, a]
-            W[b, 3 + a] += v3[1, a]
+        vd = u0 * d0 + u1 * d1 + u2 * d2
+        u0 -= vd * d0
+        u1 -= vd * d1
+        u2 -= vd * d2
+        km = k * math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+        f0, f1, f2 = km * u0, km * u1, km * u2
+        W[b, 0] += f0
+        W[b, 1] += f1
+        W[b, 2] += f2
+        W[b, 3] += p1 * f2 - p2 * f1
+        W[b, 4] += p2 * f0 - p0 * f2
+        W[b, 5] += p0 * f1 - p1 * f0
 
 
 @nb.njit(cache=True, fastmath=_FM)
@@ -593,7 +609,7 @@ def _chol_solve_n(M, rhs, out, L, y, d, n):
         out[i] = s * d[i]
 
 
-@nb.njit(cache=True, fastmath=_FM)
+@nb.njit(cache=True, fastmath=_FM, inline="always")
 def _inertia_to_parent(XE, b, IA, p, sc):
     """IA[p] += X_bᵀ IA[b] X_b: body b's 6×6 inertia expressed at its parent's frame.
 
@@ -843,8 +859,8 @@ def _step_rk4(zeta, xi, tau, dist3, h, ib, fb, w):
     """
     vt = ib[0]
     n = zeta.shape[0]
-    R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
-    IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
+    R, pos, V, C, E2, v3 = w[0], w[1], w[2], w[3], w[5], w[6]
+    W, Vr, v6, M, L, vn = w[8], w[9], w[10], w[11], w[12], w[13]
     f, y, d = vn[0], vn[1], vn[13]
     XE, IA, UA = w[15], w[16], w[17]
     k1z, k1x, k2z, k2x, k3z, k3x = vn[2], vn[3], vn[4], vn[5], vn[6], vn[7]
@@ -852,32 +868,24 @@ def _step_rk4(zeta, xi, tau, dist3, h, ib, fb, w):
     for i in range(n):
         ft[i] = tau[i] + dist3[0, i]
     zeta_dot_v(vt, zeta, xi, k1z)
-    _aba(
-        zeta, xi, ft, ib, fb, k1x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
-    )
+    _aba(zeta, xi, ft, ib, fb, k1x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d)
     for i in range(n):
         zt[i] = zeta[i] + 0.5 * h * k1z[i]
         xt[i] = xi[i] + 0.5 * h * k1x[i]
         ft[i] = tau[i] + dist3[1, i]
     zeta_dot_v(vt, zt, xt, k2z)
-    _aba(
-        zt, xt, ft, ib, fb, k2x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
-    )
+    _aba(zt, xt, ft, ib, fb, k2x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d)
     for i in range(n):
         zt[i] = zeta[i] + 0.5 * h * k2z[i]
         xt[i] = xi[i] + 0.5 * h * k2x[i]
     zeta_dot_v(vt, zt, xt, k3z)
-    _aba(
-        zt, xt, ft, ib, fb, k3x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
-    )
+    _aba(zt, xt, ft, ib, fb, k3x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d)
     for i in range(n):
         zt[i] = zeta[i] + h * k3z[i]
         xt[i] = xi[i] + h * k3x[i]
         ft[i] = tau[i] + dist3[2, i]
     zeta_dot_v(vt, zt, xt, k4z)
-    _aba(
-        zt, xt, ft, ib, fb, k4x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
-    )
+    _aba(zt, xt, ft, ib, fb, k4x, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d)
     ok = True
     for i in range(n):
         zeta[i] += h / 6.0 * (k1z[i] + 2.0 * k2z[i] + 2.0 * k3z[i] + k4z[i])
@@ -902,16 +910,14 @@ def _step_semi_implicit_euler(zeta, xi, tau, dist3, h, ib, fb, w):
     Returns False if the new state is not finite.
     """
     n = zeta.shape[0]
-    R, pos, V, C, J, E2, v3 = w[0], w[1], w[2], w[3], w[4], w[5], w[6]
-    IJ, W, Vr, v6, M, L, vn, JT = w[7], w[8], w[9], w[10], w[11], w[12], w[13], w[14]
+    R, pos, V, C, E2, v3 = w[0], w[1], w[2], w[3], w[5], w[6]
+    W, Vr, v6, M, L, vn = w[8], w[9], w[10], w[11], w[12], w[13]
     f, y, d = vn[0], vn[1], vn[13]
     XE, IA, UA = w[15], w[16], w[17]
     a, zd, ft = vn[2], vn[3], vn[4]
     for i in range(n):
         ft[i] = tau[i] + dist3[0, i]
-    _aba(
-        zeta, xi, ft, ib, fb, a, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d
-    )
+    _aba(zeta, xi, ft, ib, fb, a, f, R, pos, V, C, E2, v3, W, Vr, v6, XE, IA, UA, M, L, y, d)
     for i in range(n):
         xi[i] += h * a[i]
     zeta_dot_v(ib[0], zeta, xi, zd)

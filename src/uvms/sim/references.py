@@ -61,15 +61,33 @@ class WaypointTrajectory:
         """(len(t), 3, n): ζ_d, ζ̇_d, ζ̈_d at times t (s)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.zeros((t.size, 3, self.n))
+        # ζ_d = ζ_0 + Σ_j dq_j p(s_j) with p = 0 before segment j and exactly 1 after it:
+        # the blend is evaluated only inside the segment (found by bisection on a
+        # sorted t such as the simulator's time grid, else by masks); same arithmetic
+        in_order = t.size < 2 or bool(np.all(t[1:] >= t[:-1]))
         for i in range(self.n):
             ti, pi = self.times[:, i], self.poses[:, i]
-            out[:, 0, i] = pi[0]
+            col = np.full(t.size, pi[0])
+            vel, acc = out[:, 1, i], out[:, 2, i]
             for j in range(len(ti) - 1):
-                dt = ti[j + 1] - ti[j]
-                p, dp, ddp = _quintic((t - ti[j]) / dt)
                 dq = pi[j + 1] - pi[j]
-                active = (t >= ti[j]) & (t <= ti[j + 1])
-                out[:, 0, i] += dq * p
-                out[:, 1, i] += np.where(active, dq * dp / dt, 0.0)
-                out[:, 2, i] += np.where(active, dq * ddp / dt**2, 0.0)
+                if in_order:
+                    lo = int(np.searchsorted(t, ti[j], "left"))
+                    hi = int(np.searchsorted(t, ti[j + 1], "right"))
+                    col[hi:] += dq
+                    if lo >= hi:
+                        continue
+                    sel = slice(lo, hi)
+                else:
+                    before_end = t <= ti[j + 1]
+                    col += np.where(before_end, 0.0, dq)
+                    sel = (t >= ti[j]) & before_end
+                    if not sel.any():
+                        continue
+                dt = ti[j + 1] - ti[j]
+                p, dp, ddp = _quintic((t[sel] - ti[j]) / dt)
+                col[sel] += dq * p
+                vel[sel] += dq * dp / dt
+                acc[sel] += dq * ddp / dt**2
+            out[:, 0, i] = col
         return out
