@@ -25,7 +25,11 @@ D(ν_r)ν_r = D_l ν_r + D_q |ν_r| ν_r and joint damping,
 
     M(ζ) ξ̇ = τ + τ_ext − b − D(ζ, ξ)            (Eq. 1, g inside b)
 
-The parameter tuple ``P`` is produced by :func:`pack`.
+:func:`_mass_and_bias` forms M and f this way (the model-based controllers,
+the joint stops, ``UVMS.mass_and_force_fast``); the plant steps solve the same
+equation without Jacobians or M by the articulated-body algorithm
+(:func:`_aba`), with the bracketed wrench of each body (:func:`_wrenches`)
+as its bias. The parameter tuple ``P`` is produced by :func:`pack`.
 """
 
 from __future__ import annotations
