@@ -22,6 +22,13 @@ relative; single per-DOF RMS/max values by up to 6.1 % (bluerov2-alpha5, the
 1.17 mrad maximum error of joint axis_e), 2.3 % (the PID gain set), 4e-8 (-pwm,
 TDC); medians 2e-12 to 6e-5). Every other case runs the compiled loop and stays
 bit for bit.
+
+Since they run the compiled loop too, the BlueROV2 cases still depend on how
+the loop was compiled: the same source compiled fresh (an empty numba cache, as
+in CI) and loaded from the cache differ in the last bit, and the quantised
+10-s closed loop amplifies that to 1.51e-3 relative in bluerov2-alpha5's rms of
+DOF 6 (0.00061035 fresh, 0.00060943 from the cache; measured with two runs of
+the case under one empty ``NUMBA_CACHE_DIR``). Hence 5e-3 for these four.
 """
 
 from __future__ import annotations
@@ -42,7 +49,7 @@ _spec.loader.exec_module(make_golden)
 
 #: cases held to a tolerance, not bit for bit (see the module docstring)
 CACHE_SENSITIVE = tuple(c for c in RECORD if "bluerov2" in c)
-CACHE_SENSITIVE_RTOL = 1e-3
+CACHE_SENSITIVE_RTOL = 5e-3
 
 
 def _assert_close(got, want, where: str) -> None:
