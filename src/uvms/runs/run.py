@@ -100,11 +100,12 @@ def check_memory(setup) -> int:
     )
 
 
-#: CPU seconds numba takes to compile the closed loop of ``paper-sim`` into an empty cache
-#: on a 2-core 2 GHz-class x86_64 (33 s measured, benchmarks/bench_loop.py "cold cache"
-#: row). The compiled loop carries every built-in compiled stage and both integrators,
-#: so the other scenarios take about as long.
-COLD_COMPILE_CPU_S = 35.0
+#: CPU seconds a first ``uvms run paper-sim`` takes with an empty numba cache on a
+#: 2-core x86_64 (AMD EPYC, KVM): 73 s user + 5 s system measured 2026-12-16 at load 1.5,
+#: of which the run itself is about 2.5 s. The compiled loop carries every built-in
+#: compiled stage (ROV sensing and PWM thrusters included) and all three integrators, so
+#: the other scenarios take about as long.
+COLD_COMPILE_CPU_S = 75.0
 
 
 def compile_estimate(cpu_s: float = COLD_COMPILE_CPU_S) -> str:
