@@ -29,6 +29,15 @@ in CI) and loaded from the cache differ in the last bit, and the quantised
 10-s closed loop amplifies that to 1.51e-3 relative in bluerov2-alpha5's rms of
 DOF 6 (0.00061035 fresh, 0.00060943 from the cache; measured with two runs of
 the case under one empty ``NUMBA_CACHE_DIR``). Hence 5e-3 for these four.
+
+Every other case was bit for bit (metrics and array sha256) until the compiled
+loop gained the articulated-body plant steps and the ROV and PWM stages; since
+then a fresh compile and a cache load of it differ by up to ~2e-12 relative in
+the metrics (measured: paper-sim 8.7e-13, pool-experiment 6.7e-13, under an
+empty ``NUMBA_CACHE_DIR``), so those cases hold every metric to 1e-9 relative
+and the arrays to their names, dtypes and shapes. A change of behaviour moves
+metrics by far more than 1e-9; ``make_golden.py --check`` still reports exact
+differences.
 """
 
 from __future__ import annotations
@@ -50,22 +59,24 @@ _spec.loader.exec_module(make_golden)
 #: cases held to a tolerance, not bit for bit (see the module docstring)
 CACHE_SENSITIVE = tuple(c for c in RECORD if "bluerov2" in c)
 CACHE_SENSITIVE_RTOL = 5e-3
+#: every other case: fresh compile and cache load differ by up to ~2e-12 relative
+COMPILED_RTOL = 1e-9
 
 
-def _assert_close(got, want, where: str) -> None:
-    """Equal structure, equal strings and bools, numbers to CACHE_SENSITIVE_RTOL."""
+def _assert_close(got, want, where: str, rtol: float = CACHE_SENSITIVE_RTOL) -> None:
+    """Equal structure, equal strings and bools, numbers to ``rtol``."""
     if isinstance(want, dict):
         assert isinstance(got, dict) and sorted(got) == sorted(want), where
         for k in want:
-            _assert_close(got[k], want[k], f"{where}.{k}")
+            _assert_close(got[k], want[k], f"{where}.{k}", rtol)
     elif isinstance(want, list):
         assert isinstance(got, list) and len(got) == len(want), where
         for i, (g, w) in enumerate(zip(got, want, strict=True)):
-            _assert_close(g, w, f"{where}[{i}]")
+            _assert_close(g, w, f"{where}[{i}]", rtol)
     elif isinstance(want, bool) or not isinstance(want, int | float):
         assert got == want, where
     else:
-        assert got == pytest.approx(want, rel=CACHE_SENSITIVE_RTOL, abs=1e-15), where
+        assert got == pytest.approx(want, rel=rtol, abs=1e-15), where
 
 
 def test_record_covers_every_case():
@@ -78,10 +89,8 @@ def test_run_is_unchanged(case):
     want = RECORD[case]
     assert overrides == want["overrides"]
     got = make_golden.run_case(source, overrides)
-    if case in CACHE_SENSITIVE:
-        _assert_close(got["metrics"], want["metrics"], case)
-        assert sorted(got["arrays"]) == sorted(want["arrays"])
-        return
-    assert got["metrics"] == want["metrics"]
-    # bit-for-bit: the same kernels in the same order give the same bytes
-    assert got["arrays"] == want["arrays"]
+    rtol = CACHE_SENSITIVE_RTOL if case in CACHE_SENSITIVE else COMPILED_RTOL
+    _assert_close(got["metrics"], want["metrics"], case, rtol)
+    # the same arrays, dtypes and shapes; their bytes (sha256) depend on the compile's last bits
+    shapes = {k: (v["dtype"], v["shape"]) for k, v in got["arrays"].items()}
+    assert shapes == {k: (v["dtype"], v["shape"]) for k, v in want["arrays"].items()}
