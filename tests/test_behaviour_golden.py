@@ -91,6 +91,11 @@ def test_run_is_unchanged(case):
     got = make_golden.run_case(source, overrides)
     rtol = CACHE_SENSITIVE_RTOL if case in CACHE_SENSITIVE else COMPILED_RTOL
     _assert_close(got["metrics"], want["metrics"], case, rtol)
-    # the same arrays, dtypes and shapes; their bytes (sha256) depend on the compile's last bits
-    shapes = {k: (v["dtype"], v["shape"]) for k, v in got["arrays"].items()}
-    assert shapes == {k: (v["dtype"], v["shape"]) for k, v in want["arrays"].items()}
+
+    # the same arrays, dtypes and shapes; their bytes (sha256) depend on the compile's last
+    # bits, and so does the length of the text array meta_json (numbers printed in it)
+    def kinds(arrays):
+        return {k: (v["dtype"][:2] if v["dtype"].startswith("<U") else v["dtype"], v["shape"])
+                for k, v in arrays.items()}  # fmt: skip
+
+    assert kinds(got["arrays"]) == kinds(want["arrays"])
