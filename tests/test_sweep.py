@@ -10,6 +10,7 @@ import textwrap
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from _helpers import same_result
 
 from uvms.cli import main
 from uvms.scenarios.loader import set_key, validate
@@ -210,10 +211,7 @@ def _same(a, b):
             if k in VOLATILE:
                 continue
             va, vb = ra[k], rb[k]
-            if isinstance(va, float) and np.isnan(va):
-                assert isinstance(vb, float) and np.isnan(vb), k
-            else:
-                assert va == vb, (ra["run_id"], k, va, vb)
+            assert same_result(va, vb), (ra["run_id"], k, va, vb)
 
 
 def test_two_worker_processes_give_the_same_table_as_one_worker(tmp_path):
@@ -255,7 +253,7 @@ def test_a_row_replays_with_uvms_run(tmp_path, capsys):
     assert main(["run", "paper-sim", *args, "--out", str(tmp_path / "r"), "--quiet",
                  "--no-figures"]) == 0  # fmt: skip
     m = json.loads((tmp_path / "r" / "metrics.json").read_text())
-    assert m["ee_rms_m"] == row["ee_rms_m"] and m["rms"][3] == row["rms_psi"]
+    assert same_result(m["ee_rms_m"], row["ee_rms_m"]) and same_result(m["rms"][3], row["rms_psi"])
 
 
 def test_diverging_and_invalid_runs_are_rows_not_stops(tmp_path):
@@ -420,7 +418,9 @@ def test_controllers_list_runs_each_table(tmp_path):
     out = tmp_path / "pid"
     assert main(["run", "paper-sim", *shlex.split(rows[1]["replay"]), "--out", str(out), "--quiet",
                  "--no-figures"]) == 0  # fmt: skip
-    assert json.loads((out / "metrics.json").read_text())["ee_rms_m"] == rows[1]["ee_rms_m"]
+    assert same_result(
+        json.loads((out / "metrics.json").read_text())["ee_rms_m"], rows[1]["ee_rms_m"]
+    )
 
 
 def test_grid_scale_multiplies_the_base_value(tmp_path):

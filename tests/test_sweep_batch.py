@@ -1,10 +1,10 @@
 """The sweep engine's batched path (simulate_batch) gives the same rows as one task per run."""
 
-import math
 import textwrap
 
 import numpy as np
 import pyarrow.parquet as pq
+from _helpers import same_result
 
 from uvms.studies.sweep.engine import group_runs, run_sweep
 from uvms.studies.sweep.spec import expand, load_spec
@@ -41,9 +41,7 @@ def _table(path):
 
 
 def _same(a, b):
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b))
-    return a == b
+    return same_result(a, b)
 
 
 def test_batched_rows_equal_one_task_per_run(tmp_path, monkeypatch):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _helpers import same_result
 
 from uvms.scenarios.loader import build, load_scenario, run_setup
 from uvms.sensing.scaled import ScaledPoolSensing
@@ -16,7 +17,7 @@ def test_parallel_seeds_equal_serial_seeds_and_figures_show_every_seed(tmp_path)
     parallel = run_comparison("paper-sim", ["pid", "tdc"], workers=2, **kw)
     for a, b in zip(serial.rows, parallel.rows, strict=True):
         assert a["controller"] == b["controller"]
-        assert a["per_seed"] == b["per_seed"]
+        assert same_result(a["per_seed"], b["per_seed"])
         assert a["seeds"] == [0, 1, 2]
         assert a["ee_rms_m_std"] > 0  # the seeds differ
     # every seed's trace reaches the figures, not only the first one
